@@ -1,0 +1,452 @@
+"""Strict configuration loading: YAML into frozen, keyword-only dataclasses.
+
+Every config object in asvpilot and the simulator is a frozen dataclass whose fields carry
+their documentation, unit and allowed range in ``dataclasses.field(metadata=...)`` (see
+:func:`param`). :func:`load_dataclass` turns a parsed YAML mapping into such an object and
+rejects, with one :class:`ConfigError` naming the file, the key and what was expected:
+
+- unknown keys (with the allowed ones listed),
+- wrong types (``"3"`` where a number is expected, a bool where an int is expected, ...),
+- out-of-range values and wrong-length vectors,
+- duplicate keys in the YAML file itself (PyYAML silently keeps the last one otherwise).
+
+:func:`describe` walks the same metadata to produce the schema documentation, so the docs
+cannot drift from the code (a test regenerates ``docs/config.md`` and compares).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import types
+import typing
+from collections.abc import Callable, Iterator, Mapping
+from pathlib import Path
+from typing import Any, Literal, TypeVar, Union, get_args, get_origin, get_type_hints
+
+import yaml
+
+T = TypeVar("T")
+
+__all__ = [
+    "ConfigError",
+    "describe",
+    "load_dataclass",
+    "load_yaml_file",
+    "param",
+]
+
+
+class ConfigError(ValueError):
+    """A configuration value is missing, unknown, of the wrong type or out of range.
+
+    Attributes
+    ----------
+    source : str
+        The file (or other origin) the value came from.
+    key : str
+        Dotted path of the offending key, e.g. ``controllers[0].gains.K_c``.
+    expected : str
+        What would have been accepted.
+    """
+
+    def __init__(self, source: str, key: str, expected: str, got: Any = dataclasses.MISSING):
+        self.source = source
+        self.key = key
+        self.expected = expected
+        msg = f"{source}: {key or '<top level>'}: expected {expected}"
+        if got is not dataclasses.MISSING:
+            shown = repr(got)
+            if len(shown) > 80:
+                shown = shown[:77] + "..."
+            msg += f", got {shown}"
+        super().__init__(msg)
+
+
+def param(
+    default: Any = dataclasses.MISSING,
+    *,
+    doc: str,
+    unit: str = "",
+    ge: float | None = None,
+    gt: float | None = None,
+    le: float | None = None,
+    lt: float | None = None,
+    parse: Callable[[Any, _Ctx], Any] | None = None,
+    default_factory: Callable[[], Any] | None = None,
+    allow_inf: bool = False,
+) -> Any:
+    """A dataclass field with documentation, unit and range used by the loader and the docs.
+
+    ``parse`` replaces the type-driven conversion with a custom one (it receives the raw YAML
+    value and a context whose :meth:`_Ctx.fail` raises a :class:`ConfigError`).
+    """
+    meta = {
+        "doc": doc,
+        "unit": unit,
+        "ge": ge,
+        "gt": gt,
+        "le": le,
+        "lt": lt,
+        "parse": parse,
+        "allow_inf": allow_inf,
+    }
+    if default_factory is not None:
+        return dataclasses.field(default_factory=default_factory, metadata=meta)
+    return dataclasses.field(default=default, metadata=meta)
+
+
+@dataclasses.dataclass(frozen=True)
+class _Ctx:
+    source: str
+    key: str
+
+    def child(self, name: str | int) -> _Ctx:
+        if isinstance(name, int):
+            return _Ctx(self.source, f"{self.key}[{name}]")
+        return _Ctx(self.source, f"{self.key}.{name}" if self.key else name)
+
+    def fail(self, expected: str, got: Any = dataclasses.MISSING) -> typing.NoReturn:
+        raise ConfigError(self.source, self.key, expected, got)
+
+
+class _StrictLoader(yaml.SafeLoader):
+    """SafeLoader that rejects duplicate mapping keys."""
+
+
+def _construct_mapping(loader: _StrictLoader, node: yaml.MappingNode, deep: bool = False) -> Any:
+    seen: set[Any] = set()
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=deep)  # type: ignore[no-untyped-call]
+        if key in seen:
+            raise yaml.constructor.ConstructorError(
+                None, None, f"duplicate key {key!r}", key_node.start_mark
+            )
+        seen.add(key)
+    return loader.construct_mapping(node, deep=deep)
+
+
+_StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+
+
+def load_yaml_file(path: str | Path) -> Any:
+    """Parse a YAML file strictly (no duplicate keys); errors become :class:`ConfigError`."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(str(p), "", "an existing YAML file (file not found)") from None
+    except OSError as exc:
+        raise ConfigError(str(p), "", f"a readable YAML file ({exc.strerror})") from None
+    try:
+        return yaml.load(text, Loader=_StrictLoader)  # noqa: S506 - SafeLoader subclass
+    except yaml.YAMLError as exc:
+        where = ""
+        mark = getattr(exc, "problem_mark", None)
+        if mark is not None:
+            where = f" (line {mark.line + 1}, column {mark.column + 1})"
+        problem = getattr(exc, "problem", None) or str(exc)
+        raise ConfigError(str(p), "", f"valid YAML{where}: {problem}") from None
+
+
+def _type_name(tp: Any) -> str:
+    origin = get_origin(tp)
+    if tp is float:
+        return "number"
+    if tp is int:
+        return "integer"
+    if tp is bool:
+        return "true/false"
+    if tp is str:
+        return "string"
+    if origin is Literal:
+        return "one of " + ", ".join(repr(a) for a in get_args(tp))
+    if origin is tuple:
+        args = get_args(tp)
+        if len(args) == 2 and args[1] is Ellipsis:
+            return f"list of {_type_name(args[0])}"
+        return f"list of {len(args)} {_type_name(args[0])}"
+    if origin in (Union, types.UnionType):
+        args = [a for a in get_args(tp) if a is not type(None)]
+        inner = " or ".join(_type_name(a) for a in args)
+        return f"{inner} or null" if len(args) < len(get_args(tp)) else inner
+    if origin is dict:
+        return f"mapping of string to {_type_name(get_args(tp)[1])}"
+    if dataclasses.is_dataclass(tp):
+        return "mapping"
+    return getattr(tp, "__name__", str(tp))
+
+
+def _range_text(meta: Mapping[str, Any]) -> str:
+    parts = []
+    if meta.get("gt") is not None:
+        parts.append(f"> {meta['gt']:g}")
+    if meta.get("ge") is not None:
+        parts.append(f">= {meta['ge']:g}")
+    if meta.get("lt") is not None:
+        parts.append(f"< {meta['lt']:g}")
+    if meta.get("le") is not None:
+        parts.append(f"<= {meta['le']:g}")
+    return " and ".join(parts)
+
+
+def _check_number(value: float, meta: Mapping[str, Any], ctx: _Ctx) -> None:
+    rng = _range_text(meta)
+    if not math.isfinite(value) and not (meta.get("allow_inf") and not math.isnan(value)):
+        ctx.fail(f"a finite number{' ' + rng if rng else ''}", value)
+    for op, bound, ok in (
+        ("gt", meta.get("gt"), lambda a, b: a > b),
+        ("ge", meta.get("ge"), lambda a, b: a >= b),
+        ("lt", meta.get("lt"), lambda a, b: a < b),
+        ("le", meta.get("le"), lambda a, b: a <= b),
+    ):
+        if bound is not None and not ok(value, bound):
+            del op
+            ctx.fail(f"a number {rng}", value)
+
+
+def _discriminator(cls: Any) -> tuple[str, ...] | None:
+    hints = get_type_hints(cls)
+    tp = hints.get("type")
+    if tp is not None and get_origin(tp) is Literal:
+        return tuple(get_args(tp))
+    return None
+
+
+def _convert(tp: Any, value: Any, ctx: _Ctx, meta: Mapping[str, Any]) -> Any:
+    origin = get_origin(tp)
+    if origin in (Union, types.UnionType):
+        args = get_args(tp)
+        if value is None and type(None) in args:
+            return None
+        non_none = [a for a in args if a is not type(None)]
+        if non_none and all(dataclasses.is_dataclass(a) for a in non_none):
+            return _convert_tagged(non_none, value, ctx)
+        errors: list[ConfigError] = []
+        for a in non_none:
+            try:
+                return _convert(a, value, ctx, meta)
+            except ConfigError as exc:
+                errors.append(exc)
+        ctx.fail(_type_name(tp) + (f" ({_range_text(meta)})" if _range_text(meta) else ""), value)
+    if tp is Any:
+        return value
+    if tp is bool:
+        if not isinstance(value, bool):
+            ctx.fail("true or false", value)
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            ctx.fail("an integer" + (f" {_range_text(meta)}" if _range_text(meta) else ""), value)
+        _check_number(float(value), meta, ctx)
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            ctx.fail("a number" + (f" {_range_text(meta)}" if _range_text(meta) else ""), value)
+        _check_number(float(value), meta, ctx)
+        return float(value)
+    if tp is str:
+        if not isinstance(value, str):
+            ctx.fail("a string", value)
+        return value
+    if origin is Literal:
+        choices = get_args(tp)
+        if value not in choices:
+            ctx.fail("one of " + ", ".join(repr(c) for c in choices), value)
+        return value
+    if origin is tuple:
+        args = get_args(tp)
+        if not isinstance(value, list | tuple):
+            ctx.fail(_type_name(tp), value)
+        if len(args) == 2 and args[1] is Ellipsis:
+            item_types = [args[0]] * len(value)
+        else:
+            if len(value) != len(args):
+                ctx.fail(f"{_type_name(tp)} (got {len(value)} items)", value)
+            item_types = list(args)
+        return tuple(
+            _convert(t, v, ctx.child(i), meta) for i, (t, v) in enumerate(zip(item_types, value, strict=True))
+        )
+    if origin is dict:
+        key_t, val_t = get_args(tp)
+        if not isinstance(value, Mapping):
+            ctx.fail(_type_name(tp), value)
+        out = {}
+        for k, v in value.items():
+            if not isinstance(k, str):
+                ctx.fail("string keys", k)
+            out[k] = _convert(val_t, v, ctx.child(k), meta)
+        return out
+    if dataclasses.is_dataclass(tp):
+        if _discriminator(tp) is not None:
+            return _convert_tagged([tp], value, ctx)
+        return _load(tp, value, ctx)
+    raise TypeError(f"config type {tp!r} at {ctx.key} is not supported")  # programming error
+
+
+def _convert_tagged(classes: list[Any], value: Any, ctx: _Ctx) -> Any:
+    by_tag: dict[str, Any] = {}
+    for cls in classes:
+        tags = _discriminator(cls)
+        if tags is None:
+            raise TypeError(f"{cls.__name__} needs a 'type: Literal[...]' field")
+        for t in tags:
+            by_tag[t] = cls
+    if not isinstance(value, Mapping):
+        ctx.fail("a mapping with a 'type' key", value)
+    tag = value.get("type")
+    if tag not in by_tag:
+        ctx.child("type").fail("one of " + ", ".join(repr(t) for t in by_tag), tag)
+    return _load(by_tag[tag], value, ctx)
+
+
+def _load(cls: Any, data: Any, ctx: _Ctx) -> Any:
+    if data is None:
+        data = {}
+    if not isinstance(data, Mapping):
+        ctx.fail(f"a mapping (keys: {', '.join(f.name for f in dataclasses.fields(cls))})", data)
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    for key in data:
+        if key not in fields:
+            allowed = ", ".join(sorted(fields))
+            ctx.child(str(key)).fail(f"a known key (unknown key; allowed here: {allowed})")
+    hints = get_type_hints(cls)
+    kwargs: dict[str, Any] = {}
+    for name, f in fields.items():
+        sub = ctx.child(name)
+        if name not in data:
+            if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+                sub.fail(f"a value ({_type_name(hints[name])}; this key is required)")
+            continue
+        parse = f.metadata.get("parse")
+        if parse is not None:
+            kwargs[name] = parse(data[name], sub)
+        else:
+            kwargs[name] = _convert(hints[name], data[name], sub, f.metadata)
+    try:
+        obj = cls(**kwargs)
+    except ConfigError:
+        raise
+    except ValueError as exc:  # cross-field checks in __post_init__
+        ctx.fail(str(exc))
+    return obj
+
+
+def load_dataclass(cls: type[T], data: Any, *, source: str, key: str = "") -> T:
+    """Build a config dataclass from parsed YAML, strictly.
+
+    Parameters
+    ----------
+    cls : type
+        A dataclass whose fields were declared with :func:`param`.
+    data : Any
+        The parsed YAML (usually a mapping).
+    source : str
+        The file name, used in error messages.
+    key : str
+        Dotted prefix for error messages when ``data`` is a sub-tree.
+
+    Raises
+    ------
+    ConfigError
+        On the first unknown key, wrong type, missing required key or out-of-range value.
+    """
+    result: T = _load(cls, data, _Ctx(source, key))
+    return result
+
+
+@dataclasses.dataclass(frozen=True)
+class SchemaRow:
+    """One documented key of a config schema."""
+
+    key: str
+    type: str
+    unit: str
+    default: str
+    doc: str
+
+
+def _default_text(f: dataclasses.Field[Any]) -> str:
+    if f.default is not dataclasses.MISSING:
+        d = f.default
+    elif f.default_factory is not dataclasses.MISSING:
+        d = f.default_factory()
+    else:
+        return "required"
+    if dataclasses.is_dataclass(d):
+        return "see below"
+    if isinstance(d, float) and math.isinf(d):
+        return "inf" if d > 0 else "-inf"
+    if d is None:
+        return "null"
+    if isinstance(d, bool):
+        return "true" if d else "false"
+    if isinstance(d, tuple):
+        return "[" + ", ".join(_default_text_value(x) for x in d) + "]"
+    return _default_text_value(d)
+
+
+def _default_text_value(x: Any) -> str:
+    if isinstance(x, float):
+        return f"{x:g}"
+    if isinstance(x, tuple):
+        return "[" + ", ".join(_default_text_value(v) for v in x) + "]"
+    if isinstance(x, bool):
+        return "true" if x else "false"
+    return str(x)
+
+
+def describe(cls: Any, prefix: str = "") -> Iterator[SchemaRow]:
+    """Yield one :class:`SchemaRow` per key of ``cls`` and of its nested config classes."""
+    hints = get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        if not f.init:
+            continue
+        tp = hints[f.name]
+        key = f"{prefix}{f.name}"
+        rng = _range_text(f.metadata)
+        tname = _type_name(tp) + (f", {rng}" if rng else "")
+        yield SchemaRow(key, tname, f.metadata.get("unit", ""), _default_text(f), f.metadata.get("doc", ""))
+        nested = _nested_classes(tp)
+        for sub in nested:
+            tags = _discriminator(sub)
+            label = f"{key}" + (f" (type: {tags[0]})" if tags and len(nested) > 1 else "")
+            sub_prefix = f"{label}." if not (get_origin(tp) is tuple) else f"{label}[]."
+            yield from describe(sub, sub_prefix)
+
+
+def _nested_classes(tp: Any) -> list[Any]:
+    origin = get_origin(tp)
+    if dataclasses.is_dataclass(tp):
+        return [tp]
+    if origin in (Union, types.UnionType, tuple):
+        out: list[Any] = []
+        for a in get_args(tp):
+            if a is not Ellipsis:
+                out.extend(_nested_classes(a))
+        return out
+    return []
+
+
+def schema_markdown(cls: Any, title: str) -> str:
+    """Render :func:`describe` as a Markdown table."""
+    lines = [f"### {title}", "", "| key | type | unit | default | meaning |", "|---|---|---|---|---|"]
+    for row in describe(cls):
+        doc = row.doc.replace("|", "\\|")
+        lines.append(f"| `{row.key}` | {row.type} | {row.unit} | {row.default} | {doc} |")
+    return "\n".join(lines) + "\n"
+
+
+def vector3(value: Any, ctx: _Ctx) -> tuple[float, float, float]:
+    """Parse a 3-vector given as a list of 3 numbers or one number (applied to every axis)."""
+    if isinstance(value, int | float) and not isinstance(value, bool):
+        v = float(value)
+        return (v, v, v)
+    if isinstance(value, list | tuple) and len(value) == 3:
+        out = []
+        for i, x in enumerate(value):
+            if isinstance(x, bool) or not isinstance(x, int | float) or not math.isfinite(x):
+                ctx.child(i).fail("a finite number", x)
+            out.append(float(x))
+        return (out[0], out[1], out[2])
+    ctx.fail("a number or a list of 3 numbers", value)

@@ -1,0 +1,18 @@
+"""Controllers: the paper's NN controller, its pieces, and the PID / SMC baselines.
+
+One module per concept:
+
+- :mod:`~asvpilot.control.kinematic`   body-frame error (5) and the kinematic law (13)
+- :mod:`~asvpilot.control.regressor`   the regressor Y(xi) of (17)-(18), corrected
+- :mod:`~asvpilot.control.learning`    the single-layer NN (22) and its learning laws
+- :mod:`~asvpilot.control.robust`      the robust term gamma (26)
+- :mod:`~asvpilot.control.nn`          the composed controller (21)
+- :mod:`~asvpilot.control.pid`         PID baseline (39)
+- :mod:`~asvpilot.control.smc`         sliding-mode baseline (40)
+- :mod:`~asvpilot.control.base`        step report, saturation, the controller protocol
+- :mod:`~asvpilot.control.factory`     controller configs and construction from them
+"""
+
+from asvpilot.control.base import Controller, Saturation, StepReport
+
+__all__ = ["Controller", "Saturation", "StepReport"]

@@ -1,0 +1,92 @@
+"""What every controller shares: the step report, actuator saturation, the protocol."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple, Protocol
+
+from asvpilot.trajectory import Reference
+
+Vec3 = tuple[float, float, float]
+
+_INF = math.inf
+
+
+class StepReport(NamedTuple):
+    """What a controller did in one step (for logs, the dashboard and tests)."""
+
+    tau_cmd: Vec3
+    """Force/moment the control law asked for, before saturation [N, N, N m]."""
+    tau: Vec3
+    """Force/moment after actuator saturation: what is sent [N, N, N m]."""
+    e_eta: Vec3
+    """Tracking error: body-frame e_eta of eq. (5) for the NN controller; earth-frame
+    eta - eta_d for PID and SMC (their laws are written in the earth frame) [m, m, rad]."""
+    e_c: Vec3
+    """Velocity error nu_c - nu of eq. (15) (NN); zeros for controllers without one."""
+    nu_c: Vec3
+    """Velocity command of eq. (13) (NN); the reference velocity for SMC; zeros for PID."""
+    w_norm: float
+    """Euclidean norm of the NN weights W (0 for controllers without weights)."""
+    w: tuple[float, ...]
+    """The NN weights W after this step's update (empty for other controllers)."""
+    saturated: tuple[bool, bool, bool]
+    """Per axis: was the commanded value clipped?"""
+
+
+@dataclass(frozen=True, slots=True)
+class Saturation:
+    """Per-axis actuator limits, asymmetric allowed; ``inf`` means no limit."""
+
+    tau_min: Vec3 = (-_INF, -_INF, -_INF)
+    tau_max: Vec3 = (_INF, _INF, _INF)
+
+    def __post_init__(self) -> None:
+        for lo, hi in zip(self.tau_min, self.tau_max, strict=True):
+            if not lo < hi:
+                raise ValueError(f"actuator limits need tau_min < tau_max per axis, got {lo} >= {hi}")
+
+    @property
+    def unlimited(self) -> bool:
+        return all(math.isinf(x) for x in self.tau_min + self.tau_max)
+
+    def apply(self, t1: float, t2: float, t3: float) -> tuple[Vec3, tuple[bool, bool, bool]]:
+        """Clip each axis into its limits; report which were clipped."""
+        lo1, lo2, lo3 = self.tau_min
+        hi1, hi2, hi3 = self.tau_max
+        s1 = s2 = s3 = False
+        if t1 > hi1:
+            t1, s1 = hi1, True
+        elif t1 < lo1:
+            t1, s1 = lo1, True
+        if t2 > hi2:
+            t2, s2 = hi2, True
+        elif t2 < lo2:
+            t2, s2 = lo2, True
+        if t3 > hi3:
+            t3, s3 = hi3, True
+        elif t3 < lo3:
+            t3, s3 = lo3, True
+        return (t1, t2, t3), (s1, s2, s3)
+
+
+class Controller(Protocol):
+    """A pure, synchronous tracking controller.
+
+    ``step`` takes the measured pose ``eta = (x, y, psi)`` [m, m, rad] in NED, the measured
+    body velocities ``nu = (u, v, r)`` [m/s, m/s, rad/s], the reference at the same instant,
+    and the time since the previous step ``dt`` [s]; it returns what it commands.
+    """
+
+    name: str
+
+    def step(self, eta: Vec3, nu: Vec3, ref: Reference, dt: float) -> StepReport: ...
+
+    def reset(self) -> None:
+        """Forget integrator / learning state (weights back to their initial value)."""
+        ...
+
+    def set_learning(self, enabled: bool) -> None:
+        """Freeze (False) or resume (True) any on-line adaptation."""
+        ...

@@ -1,0 +1,202 @@
+"""Controller configuration (named after the paper's symbols) and construction from it."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Literal
+
+from asvpilot.config import _Ctx, param, vector3
+from asvpilot.control.base import Controller, Saturation
+from asvpilot.control.kinematic import KinematicLaw
+from asvpilot.control.learning import NeuralNetwork
+from asvpilot.control.nn import NNController
+from asvpilot.control.pid import PIDController
+from asvpilot.control.robust import RobustTerm
+from asvpilot.control.smc import SMCController
+from asvpilot.model import ModelConfig, build_params
+
+Vec3 = tuple[float, float, float]
+
+__all__ = ["ControllerConfig", "NNConfig", "PIDConfig", "SMCConfig", "build_controller"]
+
+
+def _positive3(value: Any, ctx: _Ctx) -> Vec3:
+    v = vector3(value, ctx)
+    for i, x in enumerate(v):
+        if not x > 0:
+            ctx.child(i).fail("a number > 0", x)
+    return v
+
+
+def _nonneg3(value: Any, ctx: _Ctx) -> Vec3:
+    v = vector3(value, ctx)
+    for i, x in enumerate(v):
+        if not x >= 0:
+            ctx.child(i).fail("a number >= 0", x)
+    return v
+
+
+def _any3(value: Any, ctx: _Ctx) -> Vec3:
+    return vector3(value, ctx)
+
+
+def _optional_positive3(value: Any, ctx: _Ctx) -> Vec3 | None:
+    return None if value is None else _positive3(value, ctx)
+
+
+def _gamma(value: Any, ctx: _Ctx) -> tuple[float, ...] | tuple[tuple[float, ...], ...]:
+    """Gamma of (38): a number (times I_9), 9 diagonal values, or a symmetric 9x9 matrix."""
+
+    def num(x: Any, c: _Ctx) -> float:
+        if isinstance(x, bool) or not isinstance(x, int | float) or not math.isfinite(x):
+            c.fail("a finite number", x)
+        return float(x)
+
+    if isinstance(value, int | float) and not isinstance(value, bool):
+        g = num(value, ctx)
+        if g < 0:
+            ctx.fail("a number >= 0", value)
+        return (g,) * 9
+    if isinstance(value, list) and len(value) == 9:
+        if all(not isinstance(x, list) for x in value):
+            diag = tuple(num(x, ctx.child(i)) for i, x in enumerate(value))
+            for i, x in enumerate(diag):
+                if x < 0:
+                    ctx.child(i).fail("a number >= 0", x)
+            return diag
+        rows = []
+        for i, row in enumerate(value):
+            if not isinstance(row, list) or len(row) != 9:
+                ctx.child(i).fail("a row of 9 numbers", row)
+            rows.append(tuple(num(x, ctx.child(i).child(j)) for j, x in enumerate(row)))
+        for i in range(9):
+            for j in range(i):
+                if abs(rows[i][j] - rows[j][i]) > 1e-12 * (1.0 + abs(rows[i][j])):
+                    ctx.fail("a symmetric 9x9 matrix", f"Gamma[{i}][{j}] != Gamma[{j}][{i}]")
+        return tuple(rows)
+    ctx.fail("a number, 9 diagonal values, or a 9x9 matrix", value)
+
+
+@dataclass(frozen=True, kw_only=True)
+class ProjectionConfig:
+    """Where the projection learning law keeps W: a box, a ball, or both."""
+
+    w_min: tuple[float, ...] | None = param(None, doc="lower corner of the box (9 values)")
+    w_max: tuple[float, ...] | None = param(None, doc="upper corner of the box (9 values)")
+    center: tuple[float, ...] | None = param(None, doc="centre of the ball (9 values; default 0)")
+    radius: float | None = param(None, gt=0.0, doc="radius of the ball")
+
+    def __post_init__(self) -> None:
+        for key in ("w_min", "w_max", "center"):
+            val = getattr(self, key)
+            if val is not None and len(val) != 9:
+                raise ValueError(f"projection.{key} needs 9 values, got {len(val)}")
+        if (self.w_min is None) != (self.w_max is None):
+            raise ValueError("projection needs both w_min and w_max for a box")
+        if self.w_min is None and self.radius is None:
+            raise ValueError("projection needs a box (w_min, w_max) or a ball (radius)")
+        if self.w_min is not None and self.w_max is not None and any(
+            lo > hi for lo, hi in zip(self.w_min, self.w_max, strict=True)
+        ):
+            raise ValueError("projection box needs w_min <= w_max")
+
+
+@dataclass(frozen=True, kw_only=True)
+class NNConfig:
+    """The paper's NN controller (21) with its pieces."""
+
+    type: Literal["nn"] = param(doc="controller kind")
+    name: str = param("nn", doc="label used for output files and tables")
+    k: Vec3 = param((3.0, 3.0, 0.3), parse=_positive3, doc="k1, k2, k3 of the kinematic law (13)",
+                    unit="1/s")
+    nu_max: Vec3 | None = param(None, parse=_optional_positive3,
+                                doc="bound of the tanh-bounded kinematic law; null = unbounded (paper)",
+                                unit="m/s, m/s, rad/s")
+    nu_c_dot: Literal["exact", "numeric"] = param(
+        "exact", doc="nu_c_dot by the chain rule through (6), (13), or by backward difference")
+    K_c: Vec3 = param((8.0, 8.0, 8.0), parse=_positive3, doc="diagonal feedback gain of (21)")
+    Gamma: tuple[Any, ...] = param((1.0,) * 9, parse=_gamma,
+                                   doc="learning gain of (38): number (x I_9), 9 diagonal values or 9x9")
+    learning_law: Literal["paper38", "sigma", "projection"] = param(
+        "paper38", doc="paper38: W_dot = Gamma Y^T e_c; sigma: minus sigma W; projection: box/ball")
+    sigma: float = param(0.0, ge=0.0, doc="sigma-modification gain (learning_law: sigma)")
+    projection: ProjectionConfig | None = param(None, doc="box/ball for learning_law: projection")
+    w0: tuple[float, ...] = param((0.0,) * 9, doc="initial NN weights W(0), 9 values")
+    learning: bool = param(True, doc="false freezes W at w0 (the 'Gamma = 0' comparison)")
+    robust: Literal["paper", "sign", "tanh"] = param("tanh", doc="form of the robust term (26)")
+    K_d: Vec3 = param((0.5, 0.5, 0.5), parse=_any3,
+                      doc="k_d (paper: constant vector) or K_d (sign, tanh) of (26)", unit="N, N, N m")
+    eps: float = param(0.05, gt=0.0, doc="boundary layer of the tanh robust term", unit="m/s, rad/s")
+    anti_windup: bool = param(True, doc="no learning on an axis whose force was clipped")
+
+    def __post_init__(self) -> None:
+        if len(self.w0) != 9:
+            raise ValueError(f"w0 needs 9 values, got {len(self.w0)}")
+        if self.learning_law == "sigma" and not self.sigma > 0:
+            raise ValueError("learning_law 'sigma' needs sigma > 0")
+        if self.learning_law == "projection" and self.projection is None:
+            raise ValueError("learning_law 'projection' needs a 'projection' box or ball")
+        if self.robust != "paper" and any(k < 0 for k in self.K_d):
+            raise ValueError("K_d must be >= 0 for the sign and tanh robust terms")
+
+
+@dataclass(frozen=True, kw_only=True)
+class PIDConfig:
+    """Earth-frame PID (39) rotated into the body frame."""
+
+    type: Literal["pid"] = param(doc="controller kind")
+    name: str = param("pid", doc="label used for output files and tables")
+    K_P: Vec3 = param((1.0, 1.0, 0.5), parse=_nonneg3, doc="proportional gain of (39)")
+    K_D: Vec3 = param((6.0, 6.0, 1.0), parse=_nonneg3, doc="derivative gain of (39)")
+    K_I: Vec3 = param((0.05, 0.04, 0.05), parse=_nonneg3, doc="integral gain of (39)")
+    anti_windup: bool = param(True, doc="hold the integral in steps where an axis saturates")
+
+
+@dataclass(frozen=True, kw_only=True)
+class SMCConfig:
+    """Sliding-mode controller (40) on a nominal model."""
+
+    type: Literal["smc"] = param(doc="controller kind")
+    name: str = param("smc", doc="label used for output files and tables")
+    L: Vec3 = param((1.0, 5.0, 5.0), parse=_positive3, doc="L of (40)")
+    K: Vec3 = param((0.1, 0.1, 0.1), parse=_nonneg3, doc="switching gain K of (40)")
+    Lambda: Vec3 = param((1.0, 1.0, 1.0), parse=_positive3, doc="Lambda of the sliding surface")
+    boundary_layer: float = param(0.0, ge=0.0, doc="0: sgn(s); > 0: tanh(s / boundary_layer)")
+    nominal: ModelConfig = param(default_factory=ModelConfig,
+                                 doc="the nominal model the SMC believes in")
+
+
+ControllerConfig = NNConfig | PIDConfig | SMCConfig
+
+
+def build_controller(cfg: ControllerConfig, saturation: Saturation | None = None) -> Controller:
+    """Instantiate the controller a config describes."""
+    if isinstance(cfg, NNConfig):
+        proj = cfg.projection
+        gamma: Any = cfg.Gamma
+        net = NeuralNetwork(
+            gamma=gamma,
+            w0=cfg.w0,
+            law=cfg.learning_law,
+            sigma=cfg.sigma,
+            w_min=proj.w_min if proj else None,
+            w_max=proj.w_max if proj else None,
+            center=proj.center if proj else None,
+            radius=proj.radius if proj else None,
+        )
+        net.learning = cfg.learning
+        return NNController(
+            kinematic=KinematicLaw(cfg.k, nu_max=cfg.nu_max, nu_c_dot=cfg.nu_c_dot),
+            network=net,
+            robust=RobustTerm(mode=cfg.robust, k_d=cfg.K_d, eps=cfg.eps),
+            K_c=cfg.K_c,
+            saturation=saturation,
+            anti_windup=cfg.anti_windup,
+            name=cfg.name,
+        )
+    if isinstance(cfg, PIDConfig):
+        return PIDController(K_P=cfg.K_P, K_D=cfg.K_D, K_I=cfg.K_I, saturation=saturation,
+                             anti_windup=cfg.anti_windup, name=cfg.name)
+    return SMCController(nominal=build_params(cfg.nominal), L=cfg.L, K=cfg.K, Lambda=cfg.Lambda,
+                         boundary_layer=cfg.boundary_layer, saturation=saturation, name=cfg.name)

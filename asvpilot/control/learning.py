@@ -1,0 +1,164 @@
+"""The single-layer neural network of eq. (22) and its on-line learning laws.
+
+``tau_nn = Y(xi) W`` (22): the regressor is the network's input layer and the weights W
+approximate the parameter vector theta. The printed law (25)/(37) contains
+``K_theta (theta - W)``, which needs the unknown theta and cannot be implemented
+(paper-notes item 3). Implemented laws:
+
+``paper38``
+    ``W_dot = Gamma Y^T e_c`` (eq. (38), i.e. K_theta = 0). W can drift without persistent
+    excitation.
+``sigma``
+    sigma-modification ``W_dot = Gamma (Y^T e_c - sigma W)``: keeps W bounded.
+``projection``
+    ``W_dot = Gamma Y^T e_c`` followed by projection of W onto a box ``[w_min, w_max]`` or a
+    ball ``||W - center|| <= radius``.
+
+Integration of W is **explicit (forward) Euler with the controller's step dt**:
+``W_{k+1} = P(W_k + dt W_dot(W_k, Y_k, e_c,k))`` where P is the projection (identity for the
+other laws). tau at step k uses W_k; the update happens after tau is computed.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Literal
+
+Vec9 = tuple[float, ...]
+
+__all__ = ["NeuralNetwork"]
+
+LearningLaw = Literal["paper38", "sigma", "projection"]
+
+
+class NeuralNetwork:
+    """Weights W of eq. (22) with a learning law and an explicit Euler update.
+
+    Parameters
+    ----------
+    gamma : 9 numbers (diagonal) or 9x9 matrix
+        Gamma of (38), positive definite.
+    w0 : 9 numbers
+        Initial weights (zeros: nothing known about the vessel).
+    law : "paper38", "sigma" or "projection"
+    sigma : float
+        sigma-modification gain (law "sigma").
+    w_min, w_max : 9 numbers
+        Box for the projection law.
+    center, radius : 9 numbers, float
+        Ball for the projection law (used when ``radius`` is given).
+    """
+
+    __slots__ = ("_diag", "_gamma", "center", "law", "learning", "radius", "sigma", "w", "w0",
+                 "w_max", "w_min")
+
+    def __init__(
+        self,
+        *,
+        gamma: Sequence[float] | Sequence[Sequence[float]],
+        w0: Sequence[float] = (0.0,) * 9,
+        law: LearningLaw = "paper38",
+        sigma: float = 0.0,
+        w_min: Sequence[float] | None = None,
+        w_max: Sequence[float] | None = None,
+        center: Sequence[float] | None = None,
+        radius: float | None = None,
+    ) -> None:
+        if len(w0) != 9:
+            raise ValueError("w0 needs 9 values")
+        rows = list(gamma)
+        if len(rows) != 9:
+            raise ValueError("Gamma needs 9 diagonal values or 9 rows of 9")
+        if all(isinstance(g, int | float) for g in rows):
+            diag = [float(g) for g in rows]  # type: ignore[arg-type]
+            if not all(g >= 0 for g in diag):
+                raise ValueError("Gamma's diagonal must be >= 0")
+            self._diag: list[float] | None = diag
+            self._gamma: list[list[float]] | None = None
+        else:
+            mat = [[float(x) for x in row] for row in rows]  # type: ignore[union-attr]
+            if any(len(row) != 9 for row in mat):
+                raise ValueError("Gamma needs 9 rows of 9")
+            if any(abs(mat[i][j] - mat[j][i]) > 1e-12 * (1 + abs(mat[i][j])) for i in range(9)
+                   for j in range(9)):
+                raise ValueError("Gamma must be symmetric")
+            self._diag = None
+            self._gamma = mat
+        if law == "sigma" and not sigma > 0:
+            raise ValueError("the sigma law needs sigma > 0")
+        if law == "projection":
+            if radius is None and (w_min is None or w_max is None):
+                raise ValueError("the projection law needs w_min and w_max, or a radius")
+            if radius is not None and not radius > 0:
+                raise ValueError("projection radius must be > 0")
+            if w_min is not None and w_max is not None and any(
+                lo > hi for lo, hi in zip(w_min, w_max, strict=True)
+            ):
+                raise ValueError("projection box needs w_min <= w_max")
+        self.law: LearningLaw = law
+        self.sigma = float(sigma)
+        self.w_min = [float(x) for x in w_min] if w_min is not None else None
+        self.w_max = [float(x) for x in w_max] if w_max is not None else None
+        self.center = [float(x) for x in center] if center is not None else [0.0] * 9
+        self.radius = radius
+        self.w0 = [float(x) for x in w0]
+        self.w = list(self.w0)
+        self.learning = True
+        self._project()
+
+    def reset(self) -> None:
+        self.w = list(self.w0)
+        self._project()
+
+    def update(self, grad: Vec9, dt: float) -> None:
+        """One explicit Euler step of the learning law; ``grad`` is ``Y^T e_c``."""
+        if not self.learning or dt <= 0.0:
+            return
+        w = self.w
+        if self.law == "sigma":
+            s = self.sigma
+            g = [grad[i] - s * w[i] for i in range(9)]
+        else:
+            g = list(grad)
+        diag = self._diag
+        if diag is not None:
+            for i in range(9):
+                w[i] += dt * diag[i] * g[i]
+        else:
+            mat = self._gamma
+            assert mat is not None
+            for i in range(9):
+                row = mat[i]
+                acc = 0.0
+                for j in range(9):
+                    acc += row[j] * g[j]
+                w[i] += dt * acc
+        if self.law == "projection":
+            self._project()
+
+    def _project(self) -> None:
+        if self.law != "projection":
+            return
+        w = self.w
+        if self.w_min is not None and self.w_max is not None:
+            lo, hi = self.w_min, self.w_max
+            for i in range(9):
+                if w[i] < lo[i]:
+                    w[i] = lo[i]
+                elif w[i] > hi[i]:
+                    w[i] = hi[i]
+        if self.radius is not None:
+            c = self.center
+            d2 = 0.0
+            for i in range(9):
+                d = w[i] - c[i]
+                d2 += d * d
+            if d2 > self.radius * self.radius:
+                k = self.radius / math.sqrt(d2)
+                for i in range(9):
+                    w[i] = c[i] + (w[i] - c[i]) * k
+
+    def norm(self) -> float:
+        """||W||."""
+        return math.sqrt(sum(x * x for x in self.w))

@@ -1,0 +1,67 @@
+"""PID baseline, eq. (39), in the earth frame with the force rotated into the body frame.
+
+    tau_earth = -K_P eta_e - K_D eta_e_dot - K_I int eta_e        (39)
+    tau       = J(psi)^T tau_earth                                 (paper-notes item 7)
+
+eta_e = eta - eta_d (heading wrapped); eta_e_dot = J(psi) nu - eta_d_dot uses the measured
+velocities rather than a differentiated error. The integral is forward Euler over dt and is
+not updated in a step where any axis saturated (conditional integration, anti-windup).
+Gains default to the paper's K_P = diag(1, 1, 0.5), K_D = diag(6, 6, 1),
+K_I = diag(0.05, 0.04, 0.05).
+"""
+
+from __future__ import annotations
+
+import math
+
+from asvpilot.control.base import Saturation, StepReport
+from asvpilot.frames import wrap_pi
+from asvpilot.trajectory import Reference
+
+Vec3 = tuple[float, float, float]
+
+__all__ = ["PIDController"]
+
+
+class PIDController:
+    """Earth-frame PID (39) whose output is rotated into the body frame."""
+
+    __slots__ = ("K_D", "K_I", "K_P", "_integral", "anti_windup", "learning", "name", "saturation")
+
+    def __init__(self, *, K_P: Vec3, K_D: Vec3, K_I: Vec3, saturation: Saturation | None = None,
+                 anti_windup: bool = True, name: str = "pid") -> None:
+        self.name = name
+        self.K_P, self.K_D, self.K_I = K_P, K_D, K_I
+        self.saturation = saturation or Saturation()
+        self.anti_windup = anti_windup
+        self._integral = [0.0, 0.0, 0.0]
+        self.learning = True
+
+    def reset(self) -> None:
+        self._integral = [0.0, 0.0, 0.0]
+
+    def set_learning(self, enabled: bool) -> None:
+        """PID has no learning; freezing it freezes the integrator."""
+        self.learning = enabled
+
+    def step(self, eta: Vec3, nu: Vec3, ref: Reference, dt: float) -> StepReport:
+        x, y, psi = eta
+        u, v, r = nu
+        c, s = math.cos(psi), math.sin(psi)
+        ex, ey, ep = x - ref.x_d, y - ref.y_d, wrap_pi(psi - ref.psi_d)
+        exd = c * u - s * v - ref.x_d_dot
+        eyd = s * u + c * v - ref.y_d_dot
+        epd = r - ref.r_d
+        kp, kd, ki = self.K_P, self.K_D, self.K_I
+        ig = self._integral
+        fx = -kp[0] * ex - kd[0] * exd - ki[0] * ig[0]
+        fy = -kp[1] * ey - kd[1] * eyd - ki[1] * ig[1]
+        fn = -kp[2] * ep - kd[2] * epd - ki[2] * ig[2]
+        cmd = (c * fx + s * fy, -s * fx + c * fy, fn)
+        tau, sat = self.saturation.apply(*cmd)
+        if self.learning and dt > 0.0 and not (self.anti_windup and (sat[0] or sat[1] or sat[2])):
+            ig[0] += dt * ex
+            ig[1] += dt * ey
+            ig[2] += dt * ep
+        zero = (0.0, 0.0, 0.0)
+        return StepReport(cmd, tau, (ex, ey, ep), zero, zero, 0.0, (), sat)

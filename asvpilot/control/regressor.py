@@ -1,0 +1,68 @@
+"""The regressor Y(xi) of eq. (17)-(18), **corrected** (paper-notes item 2).
+
+``Y(xi) theta = M nu_c_dot + C(nu) nu + D nu_c`` with theta = [m11, m22, m23, m33, d11, d22,
+d23, d32, d33] (m32 = m23) and xi = [nu, nu_c, nu_c_dot] (19). Derived from the paper's own
+M, C, D, the rows are
+
+    row 1: [ u_c_dot,  -v r,    -r r,             0,        u_c, 0,   0,   0,   0  ]
+    row 2: [ u r,      v_c_dot, r_c_dot,          0,        0,   v_c, r_c, 0,   0  ]
+    row 3: [ -u v,     u v,     v_c_dot + u r,    r_c_dot,  0,   0,   0,   v_c, r_c]
+
+The paper prints ``u v`` for ``u r`` in row 2 and omits the ``-r r`` and ``u r`` terms of m23.
+Y has 15 non-zeros; the products below use that structure (the controller's hot path).
+"""
+
+from __future__ import annotations
+
+Vec3 = tuple[float, float, float]
+Row9 = tuple[float, float, float, float, float, float, float, float, float]
+
+__all__ = ["regressor", "regressor_dot", "regressor_transpose_dot"]
+
+
+def regressor(nu: Vec3, nu_c: Vec3, nu_c_dot: Vec3) -> tuple[Row9, Row9, Row9]:
+    """Y(xi) of (18), corrected, as three rows of nine."""
+    u, v, r = nu
+    uc, vc, rc = nu_c
+    ucd, vcd, rcd = nu_c_dot
+    return (
+        (ucd, -v * r, -r * r, 0.0, uc, 0.0, 0.0, 0.0, 0.0),
+        (u * r, vcd, rcd, 0.0, 0.0, vc, rc, 0.0, 0.0),
+        (-u * v, u * v, vcd + u * r, rcd, 0.0, 0.0, 0.0, vc, rc),
+    )
+
+
+def regressor_dot(nu: Vec3, nu_c: Vec3, nu_c_dot: Vec3, w: list[float]) -> Vec3:
+    """``Y(xi) @ w``: the NN output tau_nn of eq. (22) when w = W."""
+    u, v, r = nu
+    uc, vc, rc = nu_c
+    ucd, vcd, rcd = nu_c_dot
+    w0, w1, w2, w3, w4, w5, w6, w7, w8 = w
+    uv = u * v
+    ur = u * r
+    return (
+        ucd * w0 - v * r * w1 - r * r * w2 + uc * w4,
+        ur * w0 + vcd * w1 + rcd * w2 + vc * w5 + rc * w6,
+        uv * (w1 - w0) + (vcd + ur) * w2 + rcd * w3 + vc * w7 + rc * w8,
+    )
+
+
+def regressor_transpose_dot(nu: Vec3, nu_c: Vec3, nu_c_dot: Vec3, e: Vec3) -> Row9:
+    """``Y(xi)^T @ e``: the gradient direction of the learning law (38) when e = e_c."""
+    u, v, r = nu
+    uc, vc, rc = nu_c
+    ucd, vcd, rcd = nu_c_dot
+    e1, e2, e3 = e
+    uv = u * v
+    ur = u * r
+    return (
+        ucd * e1 + ur * e2 - uv * e3,
+        -v * r * e1 + vcd * e2 + uv * e3,
+        -r * r * e1 + rcd * e2 + (vcd + ur) * e3,
+        rcd * e3,
+        uc * e1,
+        vc * e2,
+        rc * e2,
+        vc * e3,
+        rc * e3,
+    )
