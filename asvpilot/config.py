@@ -54,7 +54,7 @@ class ConfigError(ValueError):
         self.source = source
         self.key = key
         self.expected = expected
-        msg = f"{source}: {key or '<top level>'}: expected {expected}"
+        msg = f"{source}: {key}: expected {expected}" if key else f"{source}: expected {expected}"
         if got is not dataclasses.MISSING:
             shown = repr(got)
             if len(shown) > 80:
@@ -220,8 +220,10 @@ def _convert(tp: Any, value: Any, ctx: _Ctx, meta: Mapping[str, Any]) -> Any:
         if value is None and type(None) in args:
             return None
         non_none = [a for a in args if a is not type(None)]
-        if non_none and all(dataclasses.is_dataclass(a) for a in non_none):
+        if len(non_none) > 1 and all(dataclasses.is_dataclass(a) for a in non_none):
             return _convert_tagged(non_none, value, ctx)
+        if len(non_none) == 1:
+            return _convert(non_none[0], value, ctx, meta)
         errors: list[ConfigError] = []
         for a in non_none:
             try:

@@ -128,7 +128,8 @@ class NNConfig:
     K_d: Vec3 = param((0.5, 0.5, 0.5), parse=_any3,
                       doc="k_d (paper: constant vector) or K_d (sign, tanh) of (26)", unit="N, N, N m")
     eps: float = param(0.05, gt=0.0, doc="boundary layer of the tanh robust term", unit="m/s, rad/s")
-    anti_windup: bool = param(True, doc="no learning on an axis whose force was clipped")
+    anti_windup: Literal["freeze", "off"] = param(
+        "freeze", doc="freeze: no learning on an axis whose force was clipped; off: learn anyway")
 
     def __post_init__(self) -> None:
         if len(self.w0) != 9:

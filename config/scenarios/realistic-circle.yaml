@@ -1,0 +1,58 @@
+# Realistic variant of the paper's circle (Section 4.2), defined exactly so that its figures
+# can be compared with an independent reference: radius 10 m at 0.5 m/s, real Cybership II
+# actuator limits, the paper's disturbance scaled down, bounded kinematic commands.
+name: realistic-circle
+description: >
+  x_d = 10 sin(0.05 t), y_d = 10 cos(0.05 t); start (-5, -7, pi/4) at rest; 400 s;
+  |tau| <= [8 N, 4 N, 2.5 N m]; paper circle disturbance x (0.3, 0.3, 0.09).
+duration: 400.0
+control_rate_hz: 100.0
+physics_rate_hz: 1000.0
+plant:
+  parameters: skjetne2004
+disturbance:
+  - type: paper_circle
+    scale: [0.3, 0.3, 0.09]
+actuator_limits:
+  tau_max: [8.0, 4.0, 2.5]
+initial:
+  eta: [-5.0, -7.0, 0.7853981633974483]
+  nu: [0.0, 0.0, 0.0]
+trajectory:
+  type: circle
+  radius: 10.0
+  omega: 0.05
+# nn is the issue's exact definition (no anti-windup term: it matches the independent
+# reference); nn_antiwindup freezes learning on saturated axes (the controller's default);
+# nn_no_learning is the Gamma = 0 comparison.
+controllers:
+  - type: nn
+    name: nn
+    anti_windup: "off"
+    k: [3.0, 3.0, 0.3]
+    K_c: 8.0
+    Gamma: 1.0
+    learning_law: paper38
+    robust: tanh
+    K_d: 0.5
+    eps: 0.05
+    nu_max: [1.0, 0.5, 0.4]
+  - type: nn
+    name: nn_antiwindup
+    anti_windup: freeze
+    k: [3.0, 3.0, 0.3]
+    K_c: 8.0
+    Gamma: 1.0
+    robust: tanh
+    K_d: 0.5
+    eps: 0.05
+    nu_max: [1.0, 0.5, 0.4]
+  - type: nn
+    name: nn_no_learning
+    k: [3.0, 3.0, 0.3]
+    K_c: 8.0
+    learning: false
+    robust: tanh
+    K_d: 0.5
+    eps: 0.05
+    nu_max: [1.0, 0.5, 0.4]

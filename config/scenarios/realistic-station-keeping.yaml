@@ -1,0 +1,34 @@
+# Station keeping in a slowly varying ocean current: hold (0, 0) at heading 0.5 rad while
+# the water moves at ~0.14 m/s, its speed +/-30 % and direction +/-0.3 rad over 200 s.
+name: realistic-station-keeping
+description: >
+  Hold (0, 0, 0.5 rad) from (3, -2, 0) at rest; current (0.1, 0.1) m/s NED varying slowly;
+  300 s; |tau| <= [8, 4, 2.5] (reverse surge 4 N).
+duration: 300.0
+control_rate_hz: 50.0
+physics_rate_hz: 1000.0
+current:
+  velocity_ned: [0.1, 0.1]
+  magnitude_variation: 0.3
+  direction_variation: 0.3
+  period: 200.0
+actuator_limits:
+  tau_max: [8.0, 4.0, 2.5]
+  tau_min: [-4.0, -4.0, -2.5]
+initial:
+  eta: [3.0, -2.0, 0.0]
+trajectory:
+  type: station_keeping
+  position: [0.0, 0.0]
+  heading: 0.5
+controllers:
+  - type: nn
+    name: nn
+    nu_max: [0.5, 0.3, 0.3]
+    learning_law: sigma
+    sigma: 0.001
+  - type: pid
+    name: pid
+  - type: smc
+    name: smc
+    boundary_layer: 0.05

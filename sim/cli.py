@@ -1,0 +1,141 @@
+"""``asvpilot-sim``: the offline scenario runner (and, later, the SITL vehicle).
+
+Exit codes: 0 success, 1 a run diverged (results are still written), 2 bad usage or bad
+configuration (nothing is run).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+from rich.console import Console
+from rich.markup import escape
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from asvpilot.config import ConfigError
+from asvpilot_sim.scenario import RunLog, ScenarioConfig, load_scenario, run_controller, write_outputs
+
+EXIT_OK = 0
+EXIT_DIVERGED = 1
+EXIT_USAGE = 2
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="asvpilot-sim",
+        description="Cybership II simulator for asvpilot: offline scenario runs.",
+    )
+    sub = p.add_subparsers(dest="command", required=True)
+    run = sub.add_parser(
+        "run",
+        help="run every controller of a scenario offline; write CSV + metrics.json",
+        description="Run every controller of SCENARIO from the same initial state and write "
+        "OUT/<controller>.csv and OUT/metrics.json. Exit 1 if a run diverged, 2 on a bad file.",
+    )
+    run.add_argument("scenario", type=Path, help="scenario YAML (see docs/config.md)")
+    run.add_argument("--out", type=Path, default=None,
+                     help="output folder (default: runs/<scenario name>)")
+    run.add_argument("--only", action="append", default=None, metavar="NAME",
+                     help="run only this controller (repeatable)")
+    run.add_argument("--duration", type=float, default=None, help="override duration [s]")
+    run.add_argument("--control-rate", type=float, default=None, help="override control rate [Hz]")
+    run.add_argument("--physics-rate", type=float, default=None, help="override physics rate [Hz]")
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    return p
+
+
+def _override(cfg: ScenarioConfig, args: argparse.Namespace) -> ScenarioConfig:
+    changes: dict[str, Any] = {}
+    for key, val in (("duration", args.duration), ("control_rate_hz", args.control_rate),
+                     ("physics_rate_hz", args.physics_rate)):
+        if val is not None:
+            if not (math.isfinite(val) and val > 0):
+                raise ConfigError("command line", key, "a number > 0", val)
+            changes[key] = val
+    if args.control_rate is not None and args.physics_rate is None:
+        changes["physics_rate_hz"] = max(cfg.physics_rate_hz, args.control_rate)
+    if args.only:
+        names = {c.name for c in cfg.controllers}
+        for n in args.only:
+            if n not in names:
+                raise ConfigError("command line", "--only", f"one of {sorted(names)}", n)
+        changes["controllers"] = tuple(c for c in cfg.controllers if c.name in args.only)
+    if not changes:
+        return cfg
+    try:
+        return dataclasses.replace(cfg, **changes)
+    except ValueError as exc:
+        raise ConfigError("command line", "override", str(exc)) from None
+
+
+def _fmt(x: Any, spec: str = ".4g") -> str:
+    return "—" if x is None else format(x, spec)
+
+
+def summary_table(metrics: dict[str, Any], logs: list[RunLog], title: str) -> Table:
+    """The rich table printed at the end of a run."""
+    table = Table(title=title, title_justify="left",
+                  caption="||e|| in m (heading in rad), IAE in m s, tau in N, N, N m",
+                  caption_justify="left")
+    for col, just in (("controller", "left"), ("RMS ss", "right"), ("max ss", "right"),
+                      ("peak", "right"), ("IAE", "right"), ("max |tau|", "right"),
+                      ("wall s", "right"), ("status", "left")):
+        table.add_column(col, justify=just)  # type: ignore[arg-type]
+    for log in logs:
+        m = metrics[log.controller]
+        tau = m["max_abs_tau"]
+        status = (f"[red]diverged at t={m['diverged_at']:.3f} s: {escape(m['reason'])}[/red]"
+                  if m["diverged"] else "[green]ok[/green]")
+        table.add_row(
+            log.controller, _fmt(m["rms_error_norm_ss"]), _fmt(m["max_error_norm_ss"]),
+            _fmt(m["peak_error_norm"]), _fmt(m["iae"]),
+            "—" if tau is None else ", ".join(f"{x:.3g}" for x in tau),
+            f"{log.wall_time_s:.2f}", status,
+        )
+    return table
+
+
+def cmd_run(args: argparse.Namespace, console: Console) -> int:
+    cfg = _override(load_scenario(args.scenario), args)
+    out = args.out or Path("runs") / cfg.name
+    logs: list[RunLog] = []
+    show = not args.quiet and console.is_terminal
+    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.fields[t]}"),
+                  TimeElapsedColumn(), console=console, disable=not show) as progress:
+        for ctl in cfg.controllers:
+            task = progress.add_task(ctl.name, total=cfg.duration, t="")
+
+            def tick(t: float, task: Any = task) -> None:
+                progress.update(task, completed=t, t=f"t={t:6.1f} s")
+
+            logs.append(run_controller(cfg, ctl, progress=tick))
+            progress.update(task, completed=cfg.duration)
+    metrics = write_outputs(out, logs, cfg)
+    ss = metrics[logs[0].controller]["ss_window"]
+    console.print(summary_table(metrics, logs, f"{cfg.name}: {cfg.duration:g} s, steady state "
+                                               f"{ss[0]:.1f}-{ss[1]:.1f} s, error norm (41)"))
+    console.print(f"wrote {out}/metrics.json and {len(logs)} CSV file(s)")
+    return EXIT_DIVERGED if any(log.diverged for log in logs) else EXIT_OK
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    console = Console()
+    err = Console(stderr=True)
+    try:
+        if args.command == "run":
+            return cmd_run(args, console)
+    except ConfigError as exc:
+        err.print(f"[red]error:[/red] {escape(str(exc))}", highlight=False)
+        return EXIT_USAGE
+    return EXIT_USAGE
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,289 @@
+"""Cybership II 3-DOF plant: ``M nu_dot + C(nu_r) nu_r + D(nu_r) nu_r = tau - tau_d``.
+
+The structure and parameter sets are :mod:`asvpilot.model`'s (the same structure the SMC
+baseline uses with nominal parameters). The sign of tau_d is the paper's, eq. (7).
+
+Ocean current (Fossen 2011, ch. 10.3, irrotational current): the water moves with
+``V_c(t)`` in NED; the body-frame current is ``nu_c = R(psi)^T V_c`` and the hydrodynamic
+terms act on the relative velocity ``nu_r = nu - nu_c``. The plant integrates
+``M nu_r_dot + C(nu_r) nu_r + D(nu_r) nu_r = tau - tau_d`` and
+``nu_dot = nu_r_dot + d/dt (R^T V_c)`` with ``d/dt (R^T V_c) = -S(r) R^T V_c + R^T V_c_dot``,
+so the state stays (eta, nu) over ground, which is what a GNSS/INS measures. This lumps
+rigid-body and added-mass Coriolis terms at nu_r, the usual simplification for slowly varying
+current.
+
+Integration: classical RK4 with ``physics_rate_hz`` sub-steps per second inside each control
+period, tau held constant (zero-order hold). With ``stiffness_guard`` the number of sub-steps
+of a period is raised when the velocity Jacobian's infinity norm lambda would put
+``lambda h`` outside RK4's stability region (we keep ``lambda h <= 1.5``; the estimate is
+refreshed whenever the velocities moved by 5 %): the paper's literal
+scenarios ask for 10^3-10^6 N and make the nonlinear damping very stiff. A period whose
+result is non-finite is retried from its start with 4x the sub-steps, up to ``max_substeps``.
+Beyond that, or when the speed exceeds the sanity bounds, the run stops with a
+:class:`Diverged` result ("diverged at t=...") instead of producing NaN.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from asvpilot.control.base import Saturation
+from asvpilot.frames import wrap_pi
+from asvpilot.model import VesselParams
+from asvpilot_sim.disturbance import ForceFn, OceanCurrent
+
+Vec3 = tuple[float, float, float]
+Deriv = Callable[..., tuple[float, float, float, float, float, float]]
+
+__all__ = ["Cybership2", "Diverged", "PlantStep"]
+
+
+class Diverged(RuntimeError):
+    """The simulation left the physically meaningful region (or became non-finite)."""
+
+    def __init__(self, t: float, reason: str) -> None:
+        self.t = t
+        self.reason = reason
+        super().__init__(f"diverged at t={t:.3f} s: {reason}")
+
+
+@dataclass(frozen=True, slots=True)
+class PlantStep:
+    """What one :meth:`Cybership2.advance` did."""
+
+    tau: Vec3
+    """The force and moment actually applied (after actuator saturation)."""
+    substeps: int
+    """Number of RK4 sub-steps used for this period."""
+
+
+def make_derivative(
+    p: VesselParams, disturbance: ForceFn | None, current: OceanCurrent | None
+) -> Deriv:
+    """Build the right-hand side ``f(t, x, y, psi, u, v, r, X, Y, N)`` for the given plant.
+
+    Returns ``(x_dot, y_dot, psi_dot, u_dot, v_dot, r_dot)``. Written with plain floats and
+    closure constants: for one vessel this is several times faster than small numpy arrays.
+    """
+    m11, m22, m23, m33 = p.m11, p.m22, p.m23, p.m33
+    det = m22 * m33 - m23 * m23
+    if not det > 0 or not m11 > 0:
+        raise ValueError("the mass matrix must be positive definite")
+    i22, i23, i33 = m33 / det, -m23 / det, m22 / det
+    inv11 = 1.0 / m11
+    a0, a1, a2, a3, a4 = p.d11.c0, p.d11.c_u, p.d11.c_uu, p.d11.c_v, p.d11.c_r
+    b0, b1, b2, b3, b4 = p.d22.c0, p.d22.c_u, p.d22.c_uu, p.d22.c_v, p.d22.c_r
+    g0, g1, g2, g3, g4 = p.d23.c0, p.d23.c_u, p.d23.c_uu, p.d23.c_v, p.d23.c_r
+    h0, h1, h2, h3, h4 = p.d32.c0, p.d32.c_u, p.d32.c_uu, p.d32.c_v, p.d32.c_r
+    k0, k1, k2, k3, k4 = p.d33.c0, p.d33.c_u, p.d33.c_uu, p.d33.c_v, p.d33.c_r
+    cos = math.cos
+    sin = math.sin
+    dist = disturbance
+    cur = current.at if current is not None else None
+
+    def f(
+        t: float, x: float, y: float, psi: float, u: float, v: float, r: float,
+        X: float, Y: float, N: float,
+    ) -> tuple[float, float, float, float, float, float]:
+        c = cos(psi)
+        s = sin(psi)
+        if cur is not None:
+            vn, ve, dvn, dve = cur(t)
+            vcx = c * vn + s * ve
+            vcy = -s * vn + c * ve
+            ur = u - vcx
+            vr = v - vcy
+        else:
+            ur = u
+            vr = v
+        au = abs(ur)
+        av = abs(vr)
+        ar = abs(r)
+        uu = ur * ur
+        d11 = a0 + a1 * au + a2 * uu + a3 * av + a4 * ar
+        d22 = b0 + b1 * au + b2 * uu + b3 * av + b4 * ar
+        d23 = g0 + g1 * au + g2 * uu + g3 * av + g4 * ar
+        d32 = h0 + h1 * au + h2 * uu + h3 * av + h4 * ar
+        d33 = k0 + k1 * au + k2 * uu + k3 * av + k4 * ar
+        c13 = -m22 * vr - m23 * r
+        c23 = m11 * ur
+        if dist is not None:
+            t1, t2, t3 = dist(t, u, v, r)
+            X -= t1
+            Y -= t2
+            N -= t3
+        f1 = X - c13 * r - d11 * ur
+        f2 = Y - c23 * r - d22 * vr - d23 * r
+        f3 = N + c13 * ur + c23 * vr - d32 * vr - d33 * r
+        ud = f1 * inv11
+        vd = i22 * f2 + i23 * f3
+        rd = i23 * f2 + i33 * f3
+        if cur is not None:
+            ud += r * vcy + c * dvn + s * dve
+            vd += -r * vcx - s * dvn + c * dve
+        return c * u - s * v, s * u + c * v, r, ud, vd, rd
+
+    return f
+
+
+class Cybership2:
+    """The simulated vessel: state, actuator limits, disturbances, RK4 with sub-steps.
+
+    Parameters
+    ----------
+    params : VesselParams
+        True model parameters.
+    disturbance : callable or None
+        ``tau_d(t, u, v, r)`` in the body frame [N, N, N m].
+    current : OceanCurrent or None
+        Earth-frame water velocity.
+    saturation : Saturation
+        Physical actuator limits; commands outside them are clipped.
+    physics_rate_hz : float
+        Nominal RK4 sub-step rate.
+    stiffness_guard : bool
+        Raise the sub-step count where the dynamics are stiff (see module docstring).
+    max_substeps : int
+        Per control period; beyond it the run is declared diverged.
+    max_speed, max_yaw_rate : float
+        Sanity bounds [m/s], [rad/s]; exceeding them stops the run.
+    """
+
+    def __init__(
+        self,
+        params: VesselParams,
+        *,
+        disturbance: ForceFn | None = None,
+        current: OceanCurrent | None = None,
+        saturation: Saturation | None = None,
+        physics_rate_hz: float = 1000.0,
+        stiffness_guard: bool = True,
+        max_substeps: int = 20000,
+        max_speed: float = 100.0,
+        max_yaw_rate: float = 50.0,
+    ) -> None:
+        if not physics_rate_hz > 0:
+            raise ValueError("physics_rate_hz must be > 0")
+        self.params = params
+        self.saturation = saturation or Saturation()
+        self.physics_rate_hz = float(physics_rate_hz)
+        self.stiffness_guard = stiffness_guard
+        self.max_substeps = int(max_substeps)
+        self.max_speed = float(max_speed)
+        self.max_yaw_rate = float(max_yaw_rate)
+        self.current = current
+        self._f = make_derivative(params, disturbance, current)
+        self.t = 0.0
+        self.x = self.y = self.psi = 0.0
+        self.u = self.v = self.r = 0.0
+        self.total_substeps = 0
+        self._lam = math.inf
+        self._lam_nu = (math.inf, math.inf, math.inf)
+
+    def reset(self, eta: Vec3, nu: Vec3 = (0.0, 0.0, 0.0), t: float = 0.0) -> None:
+        """Place the vessel at pose ``eta`` with body velocity ``nu`` at time ``t``."""
+        self.x, self.y, self.psi = (float(a) for a in eta)
+        self.psi = wrap_pi(self.psi)
+        self.u, self.v, self.r = (float(a) for a in nu)
+        self.t = float(t)
+        self.total_substeps = 0
+        self._lam = math.inf
+        self._lam_nu = (math.inf, math.inf, math.inf)
+
+    @property
+    def eta(self) -> Vec3:
+        """Pose (x, y, psi); psi is kept wrapped to (-pi, pi] between periods."""
+        return (self.x, self.y, self.psi)
+
+    @property
+    def nu(self) -> Vec3:
+        """Body velocities (u, v, r) over ground."""
+        return (self.u, self.v, self.r)
+
+    def _stiffness(self, X: float, Y: float, N: float) -> float:
+        """Infinity norm of d(nu_dot)/d(nu) at the current state, by forward differences."""
+        f = self._f
+        t, x, y, p, u, v, r = self.t, self.x, self.y, self.psi, self.u, self.v, self.r
+        base = f(t, x, y, p, u, v, r, X, Y, N)
+        cols = []
+        for i in range(3):
+            nu = [u, v, r]
+            dlt = 1e-6 * (1.0 + abs(nu[i]))
+            nu[i] += dlt
+            fi = f(t, x, y, p, nu[0], nu[1], nu[2], X, Y, N)
+            cols.append([(fi[3 + j] - base[3 + j]) / dlt for j in range(3)])
+        return max(sum(abs(cols[i][j]) for i in range(3)) for j in range(3))
+
+    def advance(self, tau_cmd: Vec3, dt: float) -> PlantStep:
+        """Hold ``tau_cmd`` (clipped to the actuator limits) for ``dt`` seconds.
+
+        Raises
+        ------
+        Diverged
+            When the state becomes non-finite or exceeds the sanity bounds.
+        """
+        for val in tau_cmd:
+            if not math.isfinite(val):
+                raise Diverged(self.t, f"non-finite force command {tau_cmd}")
+        (X, Y, N), _ = self.saturation.apply(*tau_cmd)
+        n = max(1, round(dt * self.physics_rate_hz))
+        if self.stiffness_guard:
+            # The Jacobian norm depends on |nu| (not on tau): re-estimate it only when the
+            # velocities moved by more than 5 % since the last estimate.
+            u, v, r = self.u, self.v, self.r
+            lu, lv, lr = self._lam_nu
+            tol = 0.05 * (1.0 + max(abs(lu), abs(lv), abs(lr)))
+            if abs(u - lu) > tol or abs(v - lv) > tol or abs(r - lr) > tol:
+                self._lam = self._stiffness(X, Y, N)
+                self._lam_nu = (u, v, r)
+            lam = self._lam
+            if math.isfinite(lam):
+                n = max(n, math.ceil(lam * dt / 1.5))
+        start = (self.t, self.x, self.y, self.psi, self.u, self.v, self.r)
+        while True:
+            if n > self.max_substeps:
+                raise Diverged(self.t, f"too stiff: needs more than {self.max_substeps} RK4 "
+                                       f"sub-steps in {dt:g} s (u={self.u:.3g} m/s, r={self.r:.3g} rad/s)")
+            state = self._integrate(start, X, Y, N, dt, n)
+            if all(math.isfinite(z) for z in state):
+                break
+            n *= 4
+        t_end, x, y, p, u, v, r = state
+        self.t, self.x, self.y, self.psi, self.u, self.v, self.r = state
+        self.psi = wrap_pi(p)
+        self.total_substeps += n
+        speed = math.hypot(u, v)
+        if speed > self.max_speed or abs(r) > self.max_yaw_rate:
+            raise Diverged(t_end, f"speed {speed:.3g} m/s or yaw rate {r:.3g} rad/s beyond the "
+                                  f"sanity bounds ({self.max_speed:g} m/s, {self.max_yaw_rate:g} rad/s)")
+        return PlantStep((X, Y, N), n)
+
+    def _integrate(
+        self, start: tuple[float, ...], X: float, Y: float, N: float, dt: float, n: int
+    ) -> tuple[float, float, float, float, float, float, float]:
+        f = self._f
+        t0, x, y, p, u, v, r = start
+        h = dt / n
+        h2 = 0.5 * h
+        h6 = h / 6.0
+        for i in range(n):
+            t = t0 + i * h
+            a1, b1, c1, d1, e1, g1 = f(t, x, y, p, u, v, r, X, Y, N)
+            th = t + h2
+            a2, b2, c2, d2, e2, g2 = f(th, x + h2 * a1, y + h2 * b1, p + h2 * c1,
+                                       u + h2 * d1, v + h2 * e1, r + h2 * g1, X, Y, N)
+            a3, b3, c3, d3, e3, g3 = f(th, x + h2 * a2, y + h2 * b2, p + h2 * c2,
+                                       u + h2 * d2, v + h2 * e2, r + h2 * g2, X, Y, N)
+            a4, b4, c4, d4, e4, g4 = f(t + h, x + h * a3, y + h * b3, p + h * c3,
+                                       u + h * d3, v + h * e3, r + h * g3, X, Y, N)
+            x += h6 * (a1 + 2.0 * (a2 + a3) + a4)
+            y += h6 * (b1 + 2.0 * (b2 + b3) + b4)
+            p += h6 * (c1 + 2.0 * (c2 + c3) + c4)
+            u += h6 * (d1 + 2.0 * (d2 + d3) + d4)
+            v += h6 * (e1 + 2.0 * (e2 + e3) + e4)
+            r += h6 * (g1 + 2.0 * (g2 + g3) + g4)
+            if not (abs(u) < 1e12 and abs(r) < 1e12):  # also catches NaN: stop early
+                return (t0 + dt, x, y, p, math.nan, v, r)
+        return (t0 + dt, x, y, p, u, v, r)

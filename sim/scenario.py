@@ -1,0 +1,295 @@
+"""Scenario files and the offline runner: plant + trajectory + controllers -> CSV + metrics.
+
+A scenario YAML names the plant, disturbances, current, actuator limits, initial state,
+trajectory, timing and a list of controllers (see ``docs/config.md`` for every key). The
+runner drives each controller with the same plant from the same initial state and records a
+:class:`RunLog` with named columns; :func:`metrics` computes the figures of the paper's
+comparison (error norm (41)).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from asvpilot.config import _Ctx, load_dataclass, load_yaml_file, param
+from asvpilot.control.base import Saturation
+from asvpilot.control.factory import ControllerConfig, build_controller
+from asvpilot.frames import wrap_pi
+from asvpilot.model import ModelConfig, build_params
+from asvpilot.trajectory import TrajectoryConfig, build_trajectory
+from asvpilot_sim.disturbance import CurrentConfig, DisturbanceConfig, OceanCurrent, build_disturbance
+from asvpilot_sim.plant import Cybership2, Diverged
+
+__all__ = [
+    "COLUMNS",
+    "ActuatorLimitsConfig",
+    "RunLog",
+    "ScenarioConfig",
+    "build_plant",
+    "load_scenario",
+    "metrics",
+    "run_controller",
+    "write_outputs",
+]
+
+#: CSV columns shared by the offline runner and the service's run log.
+COLUMNS = (
+    "t", "x", "y", "psi", "u", "v", "r", "x_d", "y_d", "psi_d", "e_x", "e_y", "e_psi",
+    "tau_cmd_u", "tau_cmd_v", "tau_cmd_r", "tau_u", "tau_v", "tau_r", "w_norm",
+)
+
+
+def _limits(value: Any, ctx: _Ctx) -> tuple[float, float, float]:
+    if not isinstance(value, list) or len(value) != 3:
+        ctx.fail("a list of 3 numbers (null entries mean no limit)", value)
+    out = []
+    for i, x in enumerate(value):
+        if x is None:
+            out.append(math.nan)
+        elif isinstance(x, bool) or not isinstance(x, int | float) or math.isnan(x):
+            ctx.child(i).fail("a number or null", x)
+        else:
+            out.append(float(x))
+    return (out[0], out[1], out[2])
+
+
+@dataclass(frozen=True, kw_only=True)
+class ActuatorLimitsConfig:
+    """Per-axis force limits, asymmetric allowed. ``tau_min`` defaults to ``-tau_max``."""
+
+    tau_max: tuple[float, float, float] = param(parse=_limits, doc="upper limits (null: none)",
+                                                unit="N, N, N m")
+    tau_min: tuple[float, float, float] | None = param(None, parse=_limits,
+                                                       doc="lower limits (default -tau_max)",
+                                                       unit="N, N, N m")
+
+    def saturation(self) -> Saturation:
+        hi = tuple(math.inf if math.isnan(x) else x for x in self.tau_max)
+        if self.tau_min is None:
+            lo = tuple(-x for x in hi)
+        else:
+            lo = tuple(-math.inf if math.isnan(x) else x for x in self.tau_min)
+        return Saturation(tau_min=(lo[0], lo[1], lo[2]), tau_max=(hi[0], hi[1], hi[2]))
+
+    def __post_init__(self) -> None:
+        self.saturation()  # raises ValueError when a lower limit is not below the upper one
+
+
+@dataclass(frozen=True, kw_only=True)
+class InitialConfig:
+    """Initial state of the vessel."""
+
+    eta: tuple[float, float, float] = param((0.0, 0.0, 0.0), doc="pose (north, east, yaw)",
+                                            unit="m, m, rad")
+    nu: tuple[float, float, float] = param((0.0, 0.0, 0.0), doc="body velocity (u, v, r)",
+                                           unit="m/s, m/s, rad/s")
+
+
+@dataclass(frozen=True, kw_only=True)
+class SanityConfig:
+    """Bounds beyond which a run is declared diverged."""
+
+    max_speed: float = param(100.0, gt=0.0, doc="largest plausible speed", unit="m/s")
+    max_yaw_rate: float = param(50.0, gt=0.0, doc="largest plausible yaw rate", unit="rad/s")
+    max_substeps: int = param(20000, ge=1, doc="RK4 sub-steps allowed in one control period")
+
+
+@dataclass(frozen=True, kw_only=True)
+class MetricsConfig:
+    """How the summary figures are computed."""
+
+    ss_window: tuple[float, float] | None = param(
+        None, doc="steady-state window [t0, t1]; null = the last two thirds of the run", unit="s")
+
+
+@dataclass(frozen=True, kw_only=True)
+class ScenarioConfig:
+    """A complete offline (or SITL) scenario."""
+
+    name: str = param(doc="scenario name")
+    description: str = param("", doc="free text")
+    duration: float = param(doc="simulated time", unit="s", gt=0.0)
+    control_rate_hz: float = param(100.0, gt=0.0, le=10000.0, doc="controller rate", unit="Hz")
+    physics_rate_hz: float = param(1000.0, gt=0.0, le=1e6, doc="nominal RK4 sub-step rate",
+                                   unit="Hz")
+    stiffness_guard: bool = param(True, doc="raise the sub-step count where the plant is stiff")
+    plant: ModelConfig = param(default_factory=ModelConfig, doc="true plant model")
+    disturbance: tuple[DisturbanceConfig, ...] = param((), doc="force disturbances, summed")
+    current: CurrentConfig | None = param(None, doc="ocean current (earth frame)")
+    actuator_limits: ActuatorLimitsConfig | None = param(
+        None, doc="actuator limits for plant and controllers; null = unlimited (paper)")
+    initial: InitialConfig = param(default_factory=InitialConfig, doc="initial state")
+    trajectory: TrajectoryConfig = param(doc="reference trajectory")
+    controllers: tuple[ControllerConfig, ...] = param(doc="controllers to run, one run each")
+    sanity: SanityConfig = param(default_factory=SanityConfig, doc="divergence detection")
+    metrics: MetricsConfig = param(default_factory=MetricsConfig, doc="summary figures")
+
+    def __post_init__(self) -> None:
+        if not self.controllers:
+            raise ValueError("controllers: at least one controller is needed")
+        names = [c.name for c in self.controllers]
+        if len(set(names)) != len(names):
+            raise ValueError(f"controllers: names must be unique, got {names}")
+        if self.physics_rate_hz < self.control_rate_hz:
+            raise ValueError("physics_rate_hz must be >= control_rate_hz")
+        w = self.metrics.ss_window
+        if w is not None and not (0.0 <= w[0] < w[1] <= self.duration):
+            raise ValueError(f"metrics.ss_window must satisfy 0 <= t0 < t1 <= duration, got {w}")
+
+    @property
+    def saturation(self) -> Saturation:
+        return self.actuator_limits.saturation() if self.actuator_limits else Saturation()
+
+
+def load_scenario(path: str | Path) -> ScenarioConfig:
+    """Load and validate a scenario YAML file.
+
+    Raises
+    ------
+    ConfigError
+        Naming the file, the key and what was expected.
+    """
+    data = load_yaml_file(path)
+    return load_dataclass(ScenarioConfig, data, source=str(path))
+
+
+def build_plant(cfg: ScenarioConfig) -> Cybership2:
+    """The plant a scenario describes, reset to its initial state."""
+    plant = Cybership2(
+        build_params(cfg.plant),
+        disturbance=build_disturbance(cfg.disturbance),
+        current=OceanCurrent(cfg.current) if cfg.current else None,
+        saturation=cfg.saturation,
+        physics_rate_hz=cfg.physics_rate_hz,
+        stiffness_guard=cfg.stiffness_guard,
+        max_substeps=cfg.sanity.max_substeps,
+        max_speed=cfg.sanity.max_speed,
+        max_yaw_rate=cfg.sanity.max_yaw_rate,
+    )
+    plant.reset(cfg.initial.eta, cfg.initial.nu)
+    return plant
+
+
+@dataclass
+class RunLog:
+    """The time series of one run, with :data:`COLUMNS` as named columns."""
+
+    controller: str
+    data: np.ndarray
+    diverged: bool = False
+    diverged_at: float | None = None
+    reason: str = ""
+    wall_time_s: float = 0.0
+    substeps: int = 0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def column(self, name: str) -> np.ndarray:
+        return self.data[:, COLUMNS.index(name)]
+
+
+def run_controller(
+    cfg: ScenarioConfig,
+    ctl_cfg: ControllerConfig,
+    *,
+    progress: Callable[[float], None] | None = None,
+) -> RunLog:
+    """Run one controller of a scenario from the initial state to the end (or divergence).
+
+    The controller is stepped at ``control_rate_hz`` with ``dt = 1/control_rate_hz``; the
+    reference is evaluated at the step's time; the plant holds the (saturated) force over
+    the period. A row is logged at every control step, before the force is applied.
+    """
+    plant = build_plant(cfg)
+    sat = cfg.saturation
+    ctl = build_controller(ctl_cfg, sat)
+    traj = build_trajectory(cfg.trajectory)
+    dt = 1.0 / cfg.control_rate_hz
+    steps = int(round(cfg.duration * cfg.control_rate_hz))
+    rows: list[tuple[float, ...]] = []
+    append = rows.append
+    diverged_at: float | None = None
+    reason = ""
+    every = max(1, steps // 100)
+    t0 = time.perf_counter()
+    for k in range(steps + 1):
+        t = k * dt
+        eta = plant.eta
+        nu = plant.nu
+        ref = traj.reference(t)
+        rep = ctl.step(eta, nu, ref, dt)
+        tau = rep.tau
+        append((
+            t, eta[0], eta[1], eta[2], nu[0], nu[1], nu[2], ref.x_d, ref.y_d, ref.psi_d,
+            eta[0] - ref.x_d, eta[1] - ref.y_d, wrap_pi(eta[2] - ref.psi_d),
+            rep.tau_cmd[0], rep.tau_cmd[1], rep.tau_cmd[2], tau[0], tau[1], tau[2], rep.w_norm,
+        ))
+        if k == steps:
+            break
+        try:
+            plant.advance(tau, dt)
+        except Diverged as exc:
+            diverged_at, reason = exc.t, exc.reason
+            break
+        if progress is not None and k % every == 0:
+            progress(t)
+    wall = time.perf_counter() - t0
+    data = np.array(rows, dtype=float)
+    return RunLog(ctl_cfg.name, data, diverged_at is not None, diverged_at, reason, wall,
+                  plant.total_substeps)
+
+
+def error_norm(log: RunLog) -> np.ndarray:
+    """Error norm (41): sqrt(x_e^2 + y_e^2 + psi_e^2), heading error wrapped."""
+    return np.sqrt(log.column("e_x") ** 2 + log.column("e_y") ** 2 + log.column("e_psi") ** 2)
+
+
+def metrics(log: RunLog, cfg: ScenarioConfig) -> dict[str, Any]:
+    """Summary figures of one run (the keys of ``metrics.json``).
+
+    ``rms_error_norm_ss`` and ``max_error_norm_ss`` are over the steady-state window,
+    ``peak_error_norm`` and ``iae`` (integral of the norm, rectangle rule over the control
+    period) over the whole run, ``max_abs_tau`` per axis of the applied force. A diverged run
+    has null figures (never NaN) and ``diverged: true``.
+    """
+    w = cfg.metrics.ss_window or (cfg.duration / 3.0, cfg.duration)
+    out: dict[str, Any] = {"ss_window": [float(w[0]), float(w[1])], "diverged": log.diverged}
+    if log.diverged:
+        out.update(rms_error_norm_ss=None, max_error_norm_ss=None, peak_error_norm=None, iae=None,
+                   max_abs_tau=None, diverged_at=log.diverged_at, reason=log.reason)
+        return out
+    t = log.column("t")
+    en = error_norm(log)
+    dt = 1.0 / cfg.control_rate_hz
+    sel = (t >= w[0] - 1e-9) & (t <= w[1] + 1e-9)
+    tau = log.data[:, [COLUMNS.index(c) for c in ("tau_u", "tau_v", "tau_r")]]
+    out.update(
+        rms_error_norm_ss=float(np.sqrt(np.mean(en[sel] ** 2))),
+        max_error_norm_ss=float(np.max(en[sel])),
+        peak_error_norm=float(np.max(en)),
+        iae=float(np.sum(en[:-1]) * dt),
+        max_abs_tau=[float(x) for x in np.max(np.abs(tau), axis=0)],
+    )
+    return out
+
+
+def write_outputs(out_dir: Path, logs: list[RunLog], cfg: ScenarioConfig) -> dict[str, Any]:
+    """Write ``<controller>.csv`` per run and ``metrics.json``; return the metrics."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    all_metrics: dict[str, Any] = {}
+    for log in logs:
+        with open(out_dir / f"{log.controller}.csv", "w", newline="") as fh:
+            wr = csv.writer(fh)
+            wr.writerow(COLUMNS)
+            wr.writerows([f"{x:.9g}" for x in row] for row in log.data.tolist())
+        all_metrics[log.controller] = metrics(log, cfg)
+    (out_dir / "metrics.json").write_text(json.dumps(all_metrics, indent=2) + "\n")
+    return all_metrics
