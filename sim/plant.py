@@ -180,7 +180,7 @@ class Cybership2:
         self.u = self.v = self.r = 0.0
         self.total_substeps = 0
         self._lam = math.inf
-        self._lam_nu = (math.inf, math.inf, math.inf)
+        self._lam_nu: Vec3 | None = None
 
     def reset(self, eta: Vec3, nu: Vec3 = (0.0, 0.0, 0.0), t: float = 0.0) -> None:
         """Place the vessel at pose ``eta`` with body velocity ``nu`` at time ``t``."""
@@ -190,7 +190,7 @@ class Cybership2:
         self.t = float(t)
         self.total_substeps = 0
         self._lam = math.inf
-        self._lam_nu = (math.inf, math.inf, math.inf)
+        self._lam_nu = None
 
     @property
     def eta(self) -> Vec3:
@@ -233,9 +233,14 @@ class Cybership2:
             # The Jacobian norm depends on |nu| (not on tau): re-estimate it only when the
             # velocities moved by more than 5 % since the last estimate.
             u, v, r = self.u, self.v, self.r
-            lu, lv, lr = self._lam_nu
-            tol = 0.05 * (1.0 + max(abs(lu), abs(lv), abs(lr)))
-            if abs(u - lu) > tol or abs(v - lv) > tol or abs(r - lr) > tol:
+            last = self._lam_nu
+            if last is None:
+                stale = True
+            else:
+                lu, lv, lr = last
+                tol = 0.05 * (1.0 + max(abs(lu), abs(lv), abs(lr)))
+                stale = abs(u - lu) > tol or abs(v - lv) > tol or abs(r - lr) > tol
+            if stale:
                 self._lam = self._stiffness(X, Y, N)
                 self._lam_nu = (u, v, r)
             lam = self._lam

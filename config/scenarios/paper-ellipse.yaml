@@ -21,6 +21,12 @@ trajectory:
   a_n: 15.0
   a_e: 10.0
   omega: 0.1
+# The literal law spins the model up to ~63 rad/s and ~30 m/s in the first second (it needs
+# a >= 10 kHz control rate to stay bounded; at 100 Hz it diverges at t = 0.13 s). The sanity
+# bounds are raised so that `--control-rate 10000` can reproduce the paper's math.
+sanity:
+  max_speed: 200.0
+  max_yaw_rate: 200.0
 controllers:
   - type: nn
     name: nn
