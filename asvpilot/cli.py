@@ -17,8 +17,10 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     _parser().parse_args(argv)
-    print("asvpilot: the MAVLink service is not implemented yet; see 'asvpilot-sim run --help'",
-          file=sys.stderr)
+    print(
+        "asvpilot: the MAVLink service is not implemented yet; see 'asvpilot-sim run --help'",
+        file=sys.stderr,
+    )
     return 2
 
 

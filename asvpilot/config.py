@@ -73,6 +73,7 @@ def param(
     le: float | None = None,
     lt: float | None = None,
     parse: Callable[[Any, _Ctx], Any] | None = None,
+    type_doc: str | None = None,
     default_factory: Callable[[], Any] | None = None,
     allow_inf: bool = False,
 ) -> Any:
@@ -90,6 +91,7 @@ def param(
         "lt": lt,
         "parse": parse,
         "allow_inf": allow_inf,
+        "type_doc": type_doc,
     }
     if default_factory is not None:
         return dataclasses.field(default_factory=default_factory, metadata=meta)
@@ -117,7 +119,7 @@ class _StrictLoader(yaml.SafeLoader):
 def _construct_mapping(loader: _StrictLoader, node: yaml.MappingNode, deep: bool = False) -> Any:
     seen: set[Any] = set()
     for key_node, _ in node.value:
-        key = loader.construct_object(key_node, deep=deep)  # type: ignore[no-untyped-call]
+        key = loader.construct_object(key_node, deep=deep)
         if key in seen:
             raise yaml.constructor.ConstructorError(
                 None, None, f"duplicate key {key!r}", key_node.start_mark
@@ -139,7 +141,7 @@ def load_yaml_file(path: str | Path) -> Any:
     except OSError as exc:
         raise ConfigError(str(p), "", f"a readable YAML file ({exc.strerror})") from None
     try:
-        return yaml.load(text, Loader=_StrictLoader)  # noqa: S506 - SafeLoader subclass
+        return yaml.load(text, Loader=_StrictLoader)
     except yaml.YAMLError as exc:
         where = ""
         mark = getattr(exc, "problem_mark", None)
@@ -164,17 +166,30 @@ def _type_name(tp: Any) -> str:
     if origin is tuple:
         args = get_args(tp)
         if len(args) == 2 and args[1] is Ellipsis:
-            return f"list of {_type_name(args[0])}"
-        return f"list of {len(args)} {_type_name(args[0])}"
+            return f"list of {_plural(_type_name(args[0]))}"
+        return f"list of {len(args)} {_plural(_type_name(args[0]))}"
     if origin in (Union, types.UnionType):
-        args = [a for a in get_args(tp) if a is not type(None)]
-        inner = " or ".join(_type_name(a) for a in args)
-        return f"{inner} or null" if len(args) < len(get_args(tp)) else inner
+        members = [a for a in get_args(tp) if a is not type(None)]
+        tags = [
+            t for a in members if dataclasses.is_dataclass(a) for t in (_discriminator(a) or ())
+        ]
+        if len(members) > 1 and len(tags) == len(members):
+            inner = "mapping with type " + " / ".join(repr(t) for t in tags)
+        else:
+            inner = " or ".join(_type_name(a) for a in members)
+        return f"{inner} or null" if len(members) < len(get_args(tp)) else inner
     if origin is dict:
         return f"mapping of string to {_type_name(get_args(tp)[1])}"
     if dataclasses.is_dataclass(tp):
         return "mapping"
     return getattr(tp, "__name__", str(tp))
+
+
+def _plural(name: str) -> str:
+    for word in ("number", "integer", "string", "mapping"):
+        if name.startswith(word):
+            return word + "s" + name[len(word) :]
+    return name
 
 
 def _range_text(meta: Mapping[str, Any]) -> str:
@@ -194,15 +209,14 @@ def _check_number(value: float, meta: Mapping[str, Any], ctx: _Ctx) -> None:
     rng = _range_text(meta)
     if not math.isfinite(value) and not (meta.get("allow_inf") and not math.isnan(value)):
         ctx.fail(f"a finite number{' ' + rng if rng else ''}", value)
-    for op, bound, ok in (
-        ("gt", meta.get("gt"), lambda a, b: a > b),
-        ("ge", meta.get("ge"), lambda a, b: a >= b),
-        ("lt", meta.get("lt"), lambda a, b: a < b),
-        ("le", meta.get("le"), lambda a, b: a <= b),
+    gt, ge, lt, le = meta.get("gt"), meta.get("ge"), meta.get("lt"), meta.get("le")
+    if (
+        (gt is not None and not value > gt)
+        or (ge is not None and not value >= ge)
+        or (lt is not None and not value < lt)
+        or (le is not None and not value <= le)
     ):
-        if bound is not None and not ok(value, bound):
-            del op
-            ctx.fail(f"a number {rng}", value)
+        ctx.fail(f"a number {rng}", value)
 
 
 def _discriminator(cls: Any) -> tuple[str, ...] | None:
@@ -267,10 +281,11 @@ def _convert(tp: Any, value: Any, ctx: _Ctx, meta: Mapping[str, Any]) -> Any:
                 ctx.fail(f"{_type_name(tp)} (got {len(value)} items)", value)
             item_types = list(args)
         return tuple(
-            _convert(t, v, ctx.child(i), meta) for i, (t, v) in enumerate(zip(item_types, value, strict=True))
+            _convert(t, v, ctx.child(i), meta)
+            for i, (t, v) in enumerate(zip(item_types, value, strict=True))
         )
     if origin is dict:
-        key_t, val_t = get_args(tp)
+        _key_t, val_t = get_args(tp)
         if not isinstance(value, Mapping):
             ctx.fail(_type_name(tp), value)
         out = {}
@@ -407,13 +422,15 @@ def describe(cls: Any, prefix: str = "") -> Iterator[SchemaRow]:
         tp = hints[f.name]
         key = f"{prefix}{f.name}"
         rng = _range_text(f.metadata)
-        tname = _type_name(tp) + (f", {rng}" if rng else "")
-        yield SchemaRow(key, tname, f.metadata.get("unit", ""), _default_text(f), f.metadata.get("doc", ""))
+        tname = (f.metadata.get("type_doc") or _type_name(tp)) + (f", {rng}" if rng else "")
+        yield SchemaRow(
+            key, tname, f.metadata.get("unit", ""), _default_text(f), f.metadata.get("doc", "")
+        )
         nested = _nested_classes(tp)
         for sub in nested:
             tags = _discriminator(sub)
             label = f"{key}" + (f" (type: {tags[0]})" if tags and len(nested) > 1 else "")
-            sub_prefix = f"{label}." if not (get_origin(tp) is tuple) else f"{label}[]."
+            sub_prefix = f"{label}." if get_origin(tp) is not tuple else f"{label}[]."
             yield from describe(sub, sub_prefix)
 
 
@@ -432,7 +449,12 @@ def _nested_classes(tp: Any) -> list[Any]:
 
 def schema_markdown(cls: Any, title: str) -> str:
     """Render :func:`describe` as a Markdown table."""
-    lines = [f"### {title}", "", "| key | type | unit | default | meaning |", "|---|---|---|---|---|"]
+    lines = [
+        f"### {title}",
+        "",
+        "| key | type | unit | default | meaning |",
+        "|---|---|---|---|---|",
+    ]
     for row in describe(cls):
         doc = row.doc.replace("|", "\\|")
         lines.append(f"| `{row.key}` | {row.type} | {row.unit} | {row.default} | {doc} |")

@@ -59,7 +59,9 @@ class DampingTerm:
 
     def at(self, u: float, v: float, r: float) -> float:
         """The coefficient's value at body velocities (u, v, r)."""
-        return self.c0 + self.c_u * abs(u) + self.c_uu * u * u + self.c_v * abs(v) + self.c_r * abs(r)
+        return (
+            self.c0 + self.c_u * abs(u) + self.c_uu * u * u + self.c_v * abs(v) + self.c_r * abs(r)
+        )
 
     def scaled(self, k: float) -> DampingTerm:
         return DampingTerm(self.c0 * k, self.c_u * k, self.c_uu * k, self.c_v * k, self.c_r * k)
@@ -174,8 +176,10 @@ def _parse_overrides(value: Any, ctx: _Ctx) -> dict[str, Any]:
         elif key in DAMPING_NAMES:
             if isinstance(v, int | float) and not isinstance(v, bool):
                 out[key] = DampingTerm(float(v))
-            elif isinstance(v, list) and 1 <= len(v) <= 5 and all(
-                isinstance(x, int | float) and not isinstance(x, bool) for x in v
+            elif (
+                isinstance(v, list)
+                and 1 <= len(v) <= 5
+                and all(isinstance(x, int | float) and not isinstance(x, bool) for x in v)
             ):
                 out[key] = DampingTerm(*[float(x) for x in v])
             else:
@@ -196,11 +200,14 @@ class ModelConfig:
     parameters: Literal["skjetne2004", "tee_ge2006", "fbs2003_linear"] = param(
         "skjetne2004", doc="named Cybership II parameter set (see asvpilot.model)"
     )
-    mass_scale: float = param(1.0, gt=0.0, doc="multiplies m11, m22, m23, m33 (1.3 = all masses +30 %)")
+    mass_scale: float = param(
+        1.0, gt=0.0, doc="multiplies m11, m22, m23, m33 (1.3 = all masses +30 %)"
+    )
     damping_scale: float = param(1.0, ge=0.0, doc="multiplies every damping coefficient")
     overrides: dict[str, Any] = param(
         default_factory=dict,
         parse=_parse_overrides,
+        type_doc="mapping of parameter name to number or list",
         doc="per-parameter values applied after scaling: m11..m33 as numbers, "
         "d11..d33 as a number or [c0, c_u, c_uu, c_v, c_r]",
     )

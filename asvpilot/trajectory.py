@@ -20,6 +20,7 @@ nearest moving leg.
 from __future__ import annotations
 
 import bisect
+import itertools
 import math
 from dataclasses import dataclass
 from typing import Literal, NamedTuple, Protocol
@@ -183,7 +184,9 @@ class StationKeeping:
     psi: float
 
     def reference(self, t: float) -> Reference:
-        return Reference(self.x_n, self.y_e, wrap_pi(self.psi), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        return Reference(
+            self.x_n, self.y_e, wrap_pi(self.psi), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        )
 
 
 def _smoother(x: float) -> tuple[float, float, float, float]:
@@ -232,7 +235,7 @@ class WaypointPath:
             raise ValueError("speed and blend_time must be > 0")
         vels: list[tuple[float, float]] = []
         durations: list[float] = []
-        for (x0, y0), (x1, y1) in zip(pts, pts[1:], strict=False):
+        for (x0, y0), (x1, y1) in itertools.pairwise(pts):
             d = math.hypot(x1 - x0, y1 - y0)
             if d < 1e-9:
                 raise ValueError(f"waypoints {(x0, y0)} and {(x1, y1)} coincide")
@@ -241,11 +244,13 @@ class WaypointPath:
         for i in range(len(vels) - 1):
             (ax, ay), (bx, by) = vels[i], vels[i + 1]
             if ax * bx + ay * by < -0.999 * speed * speed:
-                raise ValueError(f"leg {i + 1} reverses leg {i}: a U-turn needs an intermediate waypoint")
+                raise ValueError(
+                    f"leg {i + 1} reverses leg {i}: a U-turn needs an intermediate waypoint"
+                )
         for i, dur in enumerate(durations):
-            # Blends at both ends of a leg must not overlap (first/last only have one if not at rest).
+            # Blends at both ends of a leg must not overlap (an end leg has one unless at rest).
             need = blend_time if 0 < i < len(durations) - 1 else blend_time / 2.0
-            if from_rest and i == 0 or to_rest and i == len(durations) - 1:
+            if (from_rest and i == 0) or (to_rest and i == len(durations) - 1):
                 need = blend_time
             if dur < need - 1e-12:
                 raise ValueError(
@@ -388,7 +393,9 @@ class EllipseConfig:
     type: Literal["ellipse"] = param(doc="trajectory kind")
     a_n: float = param(doc="north semi-axis", unit="m", gt=0.0)
     a_e: float = param(doc="east semi-axis", unit="m", gt=0.0)
-    omega: float = param(doc="angular rate of the parameter (sign sets the direction)", unit="rad/s")
+    omega: float = param(
+        doc="angular rate of the parameter (sign sets the direction)", unit="rad/s"
+    )
     center: tuple[float, float] = param((0.0, 0.0), doc="centre (north, east)", unit="m")
 
     def __post_init__(self) -> None:
@@ -435,15 +442,22 @@ class WaypointsConfig:
     """Straight legs through waypoints with smoothly blended corners."""
 
     type: Literal["waypoints"] = param(doc="trajectory kind")
-    points: tuple[tuple[float, float], ...] = param(doc="waypoints (north, east), at least 2", unit="m")
+    points: tuple[tuple[float, float], ...] = param(
+        doc="waypoints (north, east), at least 2", unit="m"
+    )
     speed: float = param(doc="speed along the legs", unit="m/s", gt=0.0)
     blend_time: float = param(doc="duration of each corner blend", unit="s", gt=0.0)
     from_rest: bool = param(True, doc="start at zero speed at the first waypoint")
     to_rest: bool = param(True, doc="stop at the last waypoint and hold it")
 
     def __post_init__(self) -> None:
-        WaypointPath(list(self.points), speed=self.speed, blend_time=self.blend_time,
-                     from_rest=self.from_rest, to_rest=self.to_rest)
+        WaypointPath(
+            list(self.points),
+            speed=self.speed,
+            blend_time=self.blend_time,
+            from_rest=self.from_rest,
+            to_rest=self.to_rest,
+        )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -484,10 +498,21 @@ def build_trajectory(cfg: TrajectoryConfig) -> Trajectory:
     if isinstance(cfg, StationKeepingConfig):
         return StationKeeping(cfg.position[0], cfg.position[1], cfg.heading)
     if isinstance(cfg, WaypointsConfig):
-        return WaypointPath(list(cfg.points), speed=cfg.speed, blend_time=cfg.blend_time,
-                            from_rest=cfg.from_rest, to_rest=cfg.to_rest)
-    pts = lawnmower_waypoints(start_n=cfg.start[0], start_e=cfg.start[1], leg_length=cfg.leg_length,
-                              spacing=cfg.spacing, legs=cfg.legs, heading=cfg.heading)
+        return WaypointPath(
+            list(cfg.points),
+            speed=cfg.speed,
+            blend_time=cfg.blend_time,
+            from_rest=cfg.from_rest,
+            to_rest=cfg.to_rest,
+        )
+    pts = lawnmower_waypoints(
+        start_n=cfg.start[0],
+        start_e=cfg.start[1],
+        leg_length=cfg.leg_length,
+        spacing=cfg.spacing,
+        legs=cfg.legs,
+        heading=cfg.heading,
+    )
     if len(pts) < 2:
         raise ValueError("lawnmower needs at least one leg")
     return WaypointPath(pts, speed=cfg.speed, blend_time=cfg.blend_time)

@@ -45,7 +45,9 @@ class Saturation:
     def __post_init__(self) -> None:
         for lo, hi in zip(self.tau_min, self.tau_max, strict=True):
             if not lo < hi:
-                raise ValueError(f"actuator limits need tau_min < tau_max per axis, got {lo} >= {hi}")
+                raise ValueError(
+                    f"actuator limits need tau_min < tau_max per axis, got {lo} >= {hi}"
+                )
 
     @property
     def unlimited(self) -> bool:

@@ -17,6 +17,7 @@ from asvpilot.control.smc import SMCController
 from asvpilot.model import ModelConfig, build_params
 
 Vec3 = tuple[float, float, float]
+V3 = "number or list of 3 numbers"
 
 __all__ = ["ControllerConfig", "NNConfig", "PIDConfig", "SMCConfig", "build_controller"]
 
@@ -96,8 +97,10 @@ class ProjectionConfig:
             raise ValueError("projection needs both w_min and w_max for a box")
         if self.w_min is None and self.radius is None:
             raise ValueError("projection needs a box (w_min, w_max) or a ball (radius)")
-        if self.w_min is not None and self.w_max is not None and any(
-            lo > hi for lo, hi in zip(self.w_min, self.w_max, strict=True)
+        if (
+            self.w_min is not None
+            and self.w_max is not None
+            and any(lo > hi for lo, hi in zip(self.w_min, self.w_max, strict=True))
         ):
             raise ValueError("projection box needs w_min <= w_max")
 
@@ -108,28 +111,56 @@ class NNConfig:
 
     type: Literal["nn"] = param(doc="controller kind")
     name: str = param("nn", doc="label used for output files and tables")
-    k: Vec3 = param((3.0, 3.0, 0.3), parse=_positive3, doc="k1, k2, k3 of the kinematic law (13)",
-                    unit="1/s")
-    nu_max: Vec3 | None = param(None, parse=_optional_positive3,
-                                doc="bound of the tanh-bounded kinematic law; null = unbounded (paper)",
-                                unit="m/s, m/s, rad/s")
+    k: Vec3 = param(
+        (3.0, 3.0, 0.3),
+        parse=_positive3,
+        type_doc=V3 + ", each > 0",
+        doc="k1, k2, k3 of the kinematic law (13)",
+        unit="1/s",
+    )
+    nu_max: Vec3 | None = param(
+        None,
+        parse=_optional_positive3,
+        type_doc=V3 + " (each > 0) or null",
+        doc="bound of the tanh-bounded kinematic law; null = unbounded (paper)",
+        unit="m/s, m/s, rad/s",
+    )
     nu_c_dot: Literal["exact", "numeric"] = param(
-        "exact", doc="nu_c_dot by the chain rule through (6), (13), or by backward difference")
-    K_c: Vec3 = param((8.0, 8.0, 8.0), parse=_positive3, doc="diagonal feedback gain of (21)")
-    Gamma: tuple[Any, ...] = param((1.0,) * 9, parse=_gamma,
-                                   doc="learning gain of (38): number (x I_9), 9 diagonal values or 9x9")
+        "exact", doc="nu_c_dot by the chain rule through (6), (13), or by backward difference"
+    )
+    K_c: Vec3 = param(
+        (8.0, 8.0, 8.0),
+        parse=_positive3,
+        type_doc=V3 + ", each > 0",
+        doc="diagonal feedback gain of (21)",
+    )
+    Gamma: tuple[Any, ...] = param(
+        (1.0,) * 9,
+        parse=_gamma,
+        type_doc="number, list of 9 numbers (diagonal) or 9x9 symmetric matrix",
+        doc="learning gain of (38): number (x I_9), 9 diagonal values or 9x9",
+    )
     learning_law: Literal["paper38", "sigma", "projection"] = param(
-        "paper38", doc="paper38: W_dot = Gamma Y^T e_c; sigma: minus sigma W; projection: box/ball")
+        "paper38", doc="paper38: W_dot = Gamma Y^T e_c; sigma: minus sigma W; projection: box/ball"
+    )
     sigma: float = param(0.0, ge=0.0, doc="sigma-modification gain (learning_law: sigma)")
     projection: ProjectionConfig | None = param(None, doc="box/ball for learning_law: projection")
     w0: tuple[float, ...] = param((0.0,) * 9, doc="initial NN weights W(0), 9 values")
     learning: bool = param(True, doc="false freezes W at w0 (the 'Gamma = 0' comparison)")
     robust: Literal["paper", "sign", "tanh"] = param("tanh", doc="form of the robust term (26)")
-    K_d: Vec3 = param((0.5, 0.5, 0.5), parse=_any3,
-                      doc="k_d (paper: constant vector) or K_d (sign, tanh) of (26)", unit="N, N, N m")
-    eps: float = param(0.05, gt=0.0, doc="boundary layer of the tanh robust term", unit="m/s, rad/s")
+    K_d: Vec3 = param(
+        (0.5, 0.5, 0.5),
+        parse=_any3,
+        type_doc=V3,
+        doc="k_d (paper: constant vector) or K_d (sign, tanh) of (26)",
+        unit="N, N, N m",
+    )
+    eps: float = param(
+        0.05, gt=0.0, doc="boundary layer of the tanh robust term", unit="m/s, rad/s"
+    )
     anti_windup: Literal["freeze", "off"] = param(
-        "freeze", doc="freeze: no learning on an axis whose force was clipped; off: learn anyway")
+        "freeze", doc="freeze: no learning on an axis whose force was clipped; off: learn anyway"
+    )
 
     def __post_init__(self) -> None:
         if len(self.w0) != 9:
@@ -148,9 +179,18 @@ class PIDConfig:
 
     type: Literal["pid"] = param(doc="controller kind")
     name: str = param("pid", doc="label used for output files and tables")
-    K_P: Vec3 = param((1.0, 1.0, 0.5), parse=_nonneg3, doc="proportional gain of (39)")
-    K_D: Vec3 = param((6.0, 6.0, 1.0), parse=_nonneg3, doc="derivative gain of (39)")
-    K_I: Vec3 = param((0.05, 0.04, 0.05), parse=_nonneg3, doc="integral gain of (39)")
+    K_P: Vec3 = param(
+        (1.0, 1.0, 0.5),
+        parse=_nonneg3,
+        type_doc=V3 + ", each >= 0",
+        doc="proportional gain of (39)",
+    )
+    K_D: Vec3 = param(
+        (6.0, 6.0, 1.0), parse=_nonneg3, type_doc=V3 + ", each >= 0", doc="derivative gain of (39)"
+    )
+    K_I: Vec3 = param(
+        (0.05, 0.04, 0.05), parse=_nonneg3, type_doc=V3 + ", each >= 0", doc="integral gain of (39)"
+    )
     anti_windup: bool = param(True, doc="hold the integral in steps where an axis saturates")
 
 
@@ -160,12 +200,20 @@ class SMCConfig:
 
     type: Literal["smc"] = param(doc="controller kind")
     name: str = param("smc", doc="label used for output files and tables")
-    L: Vec3 = param((1.0, 5.0, 5.0), parse=_positive3, doc="L of (40)")
-    K: Vec3 = param((0.1, 0.1, 0.1), parse=_nonneg3, doc="switching gain K of (40)")
-    Lambda: Vec3 = param((1.0, 1.0, 1.0), parse=_positive3, doc="Lambda of the sliding surface")
+    L: Vec3 = param((1.0, 5.0, 5.0), parse=_positive3, type_doc=V3 + ", each > 0", doc="L of (40)")
+    K: Vec3 = param(
+        (0.1, 0.1, 0.1), parse=_nonneg3, type_doc=V3 + ", each >= 0", doc="switching gain K of (40)"
+    )
+    Lambda: Vec3 = param(
+        (1.0, 1.0, 1.0),
+        parse=_positive3,
+        type_doc=V3 + ", each > 0",
+        doc="Lambda of the sliding surface",
+    )
     boundary_layer: float = param(0.0, ge=0.0, doc="0: sgn(s); > 0: tanh(s / boundary_layer)")
-    nominal: ModelConfig = param(default_factory=ModelConfig,
-                                 doc="the nominal model the SMC believes in")
+    nominal: ModelConfig = param(
+        default_factory=ModelConfig, doc="the nominal model the SMC believes in"
+    )
 
 
 ControllerConfig = NNConfig | PIDConfig | SMCConfig
@@ -197,7 +245,20 @@ def build_controller(cfg: ControllerConfig, saturation: Saturation | None = None
             name=cfg.name,
         )
     if isinstance(cfg, PIDConfig):
-        return PIDController(K_P=cfg.K_P, K_D=cfg.K_D, K_I=cfg.K_I, saturation=saturation,
-                             anti_windup=cfg.anti_windup, name=cfg.name)
-    return SMCController(nominal=build_params(cfg.nominal), L=cfg.L, K=cfg.K, Lambda=cfg.Lambda,
-                         boundary_layer=cfg.boundary_layer, saturation=saturation, name=cfg.name)
+        return PIDController(
+            K_P=cfg.K_P,
+            K_D=cfg.K_D,
+            K_I=cfg.K_I,
+            saturation=saturation,
+            anti_windup=cfg.anti_windup,
+            name=cfg.name,
+        )
+    return SMCController(
+        nominal=build_params(cfg.nominal),
+        L=cfg.L,
+        K=cfg.K,
+        Lambda=cfg.Lambda,
+        boundary_layer=cfg.boundary_layer,
+        saturation=saturation,
+        name=cfg.name,
+    )

@@ -50,8 +50,19 @@ class NeuralNetwork:
         Ball for the projection law (used when ``radius`` is given).
     """
 
-    __slots__ = ("_diag", "_gamma", "center", "law", "learning", "radius", "sigma", "w", "w0",
-                 "w_max", "w_min")
+    __slots__ = (
+        "_diag",
+        "_gamma",
+        "center",
+        "law",
+        "learning",
+        "radius",
+        "sigma",
+        "w",
+        "w0",
+        "w_max",
+        "w_min",
+    )
 
     def __init__(
         self,
@@ -77,11 +88,14 @@ class NeuralNetwork:
             self._diag: list[float] | None = diag
             self._gamma: list[list[float]] | None = None
         else:
-            mat = [[float(x) for x in row] for row in rows]  # type: ignore[union-attr]
+            mat = [[float(x) for x in row] for row in rows]  # type: ignore[attr-defined]
             if any(len(row) != 9 for row in mat):
                 raise ValueError("Gamma needs 9 rows of 9")
-            if any(abs(mat[i][j] - mat[j][i]) > 1e-12 * (1 + abs(mat[i][j])) for i in range(9)
-                   for j in range(9)):
+            if any(
+                abs(mat[i][j] - mat[j][i]) > 1e-12 * (1 + abs(mat[i][j]))
+                for i in range(9)
+                for j in range(9)
+            ):
                 raise ValueError("Gamma must be symmetric")
             self._diag = None
             self._gamma = mat
@@ -92,8 +106,10 @@ class NeuralNetwork:
                 raise ValueError("the projection law needs w_min and w_max, or a radius")
             if radius is not None and not radius > 0:
                 raise ValueError("projection radius must be > 0")
-            if w_min is not None and w_max is not None and any(
-                lo > hi for lo, hi in zip(w_min, w_max, strict=True)
+            if (
+                w_min is not None
+                and w_max is not None
+                and any(lo > hi for lo, hi in zip(w_min, w_max, strict=True))
             ):
                 raise ValueError("projection box needs w_min <= w_max")
         self.law: LearningLaw = law

@@ -43,6 +43,31 @@ _tanh = math.tanh
 _sqrt = math.sqrt
 _PI = math.pi
 _new_report = tuple.__new__
+# k1, k2, k3, nu_max, robust mode, 1/eps, K_d (3), K_c + 1 (3), tau_min (3), tau_max (3),
+# anti-windup, sigma, diag(Gamma)
+_FastPack = tuple[
+    float,
+    float,
+    float,
+    Vec3 | None,
+    int,
+    float,
+    float,
+    float,
+    float,
+    float,
+    float,
+    float,
+    float,
+    float,
+    float,
+    float,
+    float,
+    float,
+    bool,
+    float,
+    tuple[float, ...],
+]
 
 
 class NNController:
@@ -64,7 +89,16 @@ class NNController:
         Stop learning on saturated axes, or not (see module docstring).
     """
 
-    __slots__ = ("K_c", "_fast", "anti_windup", "kinematic", "name", "network", "robust", "saturation")
+    __slots__ = (
+        "K_c",
+        "_fast",
+        "anti_windup",
+        "kinematic",
+        "name",
+        "network",
+        "robust",
+        "saturation",
+    )
 
     def __init__(
         self,
@@ -119,13 +153,16 @@ class NNController:
         if net.learning:
             e_l = e_c
             if self.anti_windup and (sat[0] or sat[1] or sat[2]):
-                e_l = (0.0 if sat[0] else e_c[0], 0.0 if sat[1] else e_c[1],
-                       0.0 if sat[2] else e_c[2])
+                e_l = (
+                    0.0 if sat[0] else e_c[0],
+                    0.0 if sat[1] else e_c[1],
+                    0.0 if sat[2] else e_c[2],
+                )
             net.update(regressor_transpose_dot(nu, nu_c, nu_c_dot, e_l), dt)
         w = tuple(net.w)
         return StepReport(cmd, tau, e, e_c, nu_c, math.sqrt(sum(x * x for x in w)), w, sat)
 
-    def _pack(self) -> tuple[object, ...] | None:
+    def _pack(self) -> _FastPack | None:
         """Constants of the fused step, read once (the pieces are not changed after init)."""
         kin = self.kinematic
         net = self.network
@@ -135,9 +172,21 @@ class NNController:
         mode = {"tanh": 0, "sign": 1, "paper": 2}[rob.mode]
         kc1, kc2, kc3 = self.K_c
         return (
-            kin.k1, kin.k2, kin.k3, kin.nu_max, mode, 1.0 / rob.eps, *rob.k_d,
-            kc1 + 1.0, kc2 + 1.0, kc3 + 1.0, *self.saturation.tau_min, *self.saturation.tau_max,
-            self.anti_windup, net.sigma if net.law == "sigma" else 0.0, tuple(net._diag),
+            kin.k1,
+            kin.k2,
+            kin.k3,
+            kin.nu_max,
+            mode,
+            1.0 / rob.eps,
+            *rob.k_d,
+            kc1 + 1.0,
+            kc2 + 1.0,
+            kc3 + 1.0,
+            *self.saturation.tau_min,
+            *self.saturation.tau_max,
+            self.anti_windup,
+            net.sigma if net.law == "sigma" else 0.0,
+            tuple(net._diag),
         )
 
     def step(self, eta: Vec3, nu: Vec3, ref: Reference, dt: float) -> StepReport:
@@ -145,8 +194,29 @@ class NNController:
         pack = self._fast
         if pack is None:
             return self.step_composed(eta, nu, ref, dt)
-        (k1, k2, k3, nmax, mode, inv_eps, kd1, kd2, kd3, kc1, kc2, kc3,
-         lo1, lo2, lo3, hi1, hi2, hi3, aw, sg, d) = pack  # type: ignore[misc]
+        (
+            k1,
+            k2,
+            k3,
+            nmax,
+            mode,
+            inv_eps,
+            kd1,
+            kd2,
+            kd3,
+            kc1,
+            kc2,
+            kc3,
+            lo1,
+            lo2,
+            lo3,
+            hi1,
+            hi2,
+            hi3,
+            aw,
+            sg,
+            d,
+        ) = pack
         x, y, psi = eta
         u, v, r = nu
         x_d, y_d, psi_d, _, _, u_d, r_d, u_d_dot, r_d_dot, _, _ = ref
@@ -246,9 +316,26 @@ class NNController:
                 w7 += dt * d[7] * vc * c3
                 w8 += dt * d[8] * rc * c3
             w[:] = (w0, w1, w2, w3, w4, w5, w6, w7, w8)
-        return _new_report(StepReport, (
-            (t1, t2, t3), (a1, a2, a3), (ex, ey, ep), e_c, (uc, vc, rc),
-            _sqrt(w0 * w0 + w1 * w1 + w2 * w2 + w3 * w3 + w4 * w4 + w5 * w5 + w6 * w6
-                  + w7 * w7 + w8 * w8),
-            (w0, w1, w2, w3, w4, w5, w6, w7, w8), (a1 != t1, a2 != t2, a3 != t3),
-        ))
+        return _new_report(
+            StepReport,
+            (
+                (t1, t2, t3),
+                (a1, a2, a3),
+                (ex, ey, ep),
+                e_c,
+                (uc, vc, rc),
+                _sqrt(
+                    w0 * w0
+                    + w1 * w1
+                    + w2 * w2
+                    + w3 * w3
+                    + w4 * w4
+                    + w5 * w5
+                    + w6 * w6
+                    + w7 * w7
+                    + w8 * w8
+                ),
+                (w0, w1, w2, w3, w4, w5, w6, w7, w8),
+                (a1 != t1, a2 != t2, a3 != t3),
+            ),
+        )

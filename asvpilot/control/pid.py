@@ -28,8 +28,16 @@ class PIDController:
 
     __slots__ = ("K_D", "K_I", "K_P", "_integral", "anti_windup", "learning", "name", "saturation")
 
-    def __init__(self, *, K_P: Vec3, K_D: Vec3, K_I: Vec3, saturation: Saturation | None = None,
-                 anti_windup: bool = True, name: str = "pid") -> None:
+    def __init__(
+        self,
+        *,
+        K_P: Vec3,
+        K_D: Vec3,
+        K_I: Vec3,
+        saturation: Saturation | None = None,
+        anti_windup: bool = True,
+        name: str = "pid",
+    ) -> None:
         self.name = name
         self.K_P, self.K_D, self.K_I = K_P, K_D, K_I
         self.saturation = saturation or Saturation()

@@ -39,8 +39,11 @@ class NumpyNNController:
     ) -> None:
         self.K1 = np.diag(k)
         self.Kc = np.diag(K_c)
-        self.Gamma = np.asarray(gamma, dtype=float).reshape(9, 9) if np.size(gamma) == 81 \
+        self.Gamma = (
+            np.asarray(gamma, dtype=float).reshape(9, 9)
+            if np.size(gamma) == 81
             else np.diag(np.asarray(gamma, dtype=float))
+        )
         self.k_d = np.asarray(k_d, dtype=float)
         self.robust = robust
         self.eps = eps
@@ -52,14 +55,16 @@ class NumpyNNController:
         self.anti_windup = anti_windup
         self.W = np.zeros(9) if w0 is None else np.asarray(w0, dtype=float).copy()
 
-    def step(self, eta: np.ndarray, nu: np.ndarray, ref: Reference, dt: float) -> tuple[
-            np.ndarray, np.ndarray, np.ndarray]:
+    def step(
+        self, eta: np.ndarray, nu: np.ndarray, ref: Reference, dt: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Return (tau_cmd, tau, W after the update)."""
         eta = np.asarray(eta, dtype=float)
         nu = np.asarray(nu, dtype=float)
         psi = eta[2]
-        J = np.array([[np.cos(psi), -np.sin(psi), 0.0], [np.sin(psi), np.cos(psi), 0.0],
-                      [0.0, 0.0, 1.0]])
+        J = np.array(
+            [[np.cos(psi), -np.sin(psi), 0.0], [np.sin(psi), np.cos(psi), 0.0], [0.0, 0.0, 1.0]]
+        )
         eta_e = eta - np.array([ref.x_d, ref.y_d, ref.psi_d])
         eta_e[2] = wrap_pi(eta_e[2])
         e = J.T @ eta_e  # (5)
@@ -67,13 +72,18 @@ class NumpyNNController:
         ff = np.array([ref.u_d * np.cos(ep), -ref.u_d * np.sin(ep), ref.r_d])
         raw = -self.K1 @ e + ff  # (13), corrected sign
         u, v, r = nu
-        e_dot = nu + np.array([r * e[1], -r * e[0], 0.0]) - np.array(
-            [ref.u_d * np.cos(ep), -ref.u_d * np.sin(ep), ref.r_d])  # (6)
-        ff_dot = np.array([
-            ref.u_d_dot * np.cos(ep) - ref.u_d * np.sin(ep) * e_dot[2],
-            -ref.u_d_dot * np.sin(ep) - ref.u_d * np.cos(ep) * e_dot[2],
-            ref.r_d_dot,
-        ])
+        e_dot = (
+            nu
+            + np.array([r * e[1], -r * e[0], 0.0])
+            - np.array([ref.u_d * np.cos(ep), -ref.u_d * np.sin(ep), ref.r_d])
+        )  # (6)
+        ff_dot = np.array(
+            [
+                ref.u_d_dot * np.cos(ep) - ref.u_d * np.sin(ep) * e_dot[2],
+                -ref.u_d_dot * np.sin(ep) - ref.u_d * np.cos(ep) * e_dot[2],
+                ref.r_d_dot,
+            ]
+        )
         raw_dot = -self.K1 @ e_dot + ff_dot
         if self.nu_max is not None:
             th = np.tanh(raw / self.nu_max)
@@ -84,11 +94,13 @@ class NumpyNNController:
         e_c = nu_c - nu  # (15)
         uc, vc, rc = nu_c
         ucd, vcd, rcd = nu_c_dot
-        Y = np.array([
-            [ucd, -v * r, -r * r, 0.0, uc, 0.0, 0.0, 0.0, 0.0],
-            [u * r, vcd, rcd, 0.0, 0.0, vc, rc, 0.0, 0.0],
-            [-u * v, u * v, vcd + u * r, rcd, 0.0, 0.0, 0.0, vc, rc],
-        ])  # (18), corrected
+        Y = np.array(
+            [
+                [ucd, -v * r, -r * r, 0.0, uc, 0.0, 0.0, 0.0, 0.0],
+                [u * r, vcd, rcd, 0.0, 0.0, vc, rc, 0.0, 0.0],
+                [-u * v, u * v, vcd + u * r, rcd, 0.0, 0.0, 0.0, vc, rc],
+            ]
+        )  # (18), corrected
         if self.robust == "tanh":
             b = self.k_d * np.tanh(e_c / self.eps)
         elif self.robust == "sign":

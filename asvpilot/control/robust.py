@@ -38,8 +38,9 @@ class RobustTerm:
 
     __slots__ = ("eps", "k_d", "mode")
 
-    def __init__(self, *, mode: RobustMode = "tanh", k_d: Vec3 = (0.5, 0.5, 0.5),
-                 eps: float = 0.05) -> None:
+    def __init__(
+        self, *, mode: RobustMode = "tanh", k_d: Vec3 = (0.5, 0.5, 0.5), eps: float = 0.05
+    ) -> None:
         if mode == "tanh" and not eps > 0:
             raise ValueError("the tanh robust term needs eps > 0")
         if mode != "paper" and any(k < 0 for k in k_d):

@@ -37,9 +37,17 @@ class SMCController:
 
     __slots__ = ("K", "L", "Lambda", "boundary_layer", "name", "nominal", "saturation")
 
-    def __init__(self, *, nominal: VesselParams, L: Vec3, K: Vec3, Lambda: Vec3,
-                 boundary_layer: float = 0.0, saturation: Saturation | None = None,
-                 name: str = "smc") -> None:
+    def __init__(
+        self,
+        *,
+        nominal: VesselParams,
+        L: Vec3,
+        K: Vec3,
+        Lambda: Vec3,
+        boundary_layer: float = 0.0,
+        saturation: Saturation | None = None,
+        name: str = "smc",
+    ) -> None:
         self.name = name
         self.nominal = nominal
         self.L, self.K, self.Lambda = L, K, Lambda

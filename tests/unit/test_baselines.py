@@ -33,8 +33,12 @@ def test_pid_integral_and_anti_windup() -> None:
     for _ in range(10):
         rep = free.step((1.0, 0.0, 0.0), (0.0, 0.0, 0.0), ref, 0.1)
     assert rep.tau[0] == pytest.approx(-0.9)  # integral of 9 steps before this one
-    held = PIDController(K_P=(1, 0, 0), K_D=(0, 0, 0), K_I=(1.0, 1.0, 1.0),
-                         saturation=Saturation(tau_min=(-0.5, -1, -1), tau_max=(0.5, 1, 1)))
+    held = PIDController(
+        K_P=(1, 0, 0),
+        K_D=(0, 0, 0),
+        K_I=(1.0, 1.0, 1.0),
+        saturation=Saturation(tau_min=(-0.5, -1, -1), tau_max=(0.5, 1, 1)),
+    )
     for _ in range(10):
         rep = held.step((1.0, 0.0, 0.0), (0.0, 0.0, 0.0), ref, 0.1)
     assert rep.saturated[0] and rep.tau_cmd[0] == pytest.approx(-1.0)  # integral stayed 0
@@ -56,8 +60,10 @@ def test_smc_sliding_dynamics_on_nominal_model(params: str) -> None:
     smc = SMCController(nominal=p, L=L, K=K, Lambda=lam)
     traj = Ellipse(10.0, 10.0, 0.1)
     plant = Cybership2(p, physics_rate_hz=1e6, stiffness_guard=False)
-    for eta, nu, t in [((1.0, 9.0, 0.3), (0.5, 0.1, -0.05), 2.0),
-                       ((-3.0, 4.0, -1.0), (0.9, -0.2, 0.2), 40.0)]:
+    for eta, nu, t in [
+        ((1.0, 9.0, 0.3), (0.5, 0.1, -0.05), 2.0),
+        ((-3.0, 4.0, -1.0), (0.9, -0.2, 0.2), 40.0),
+    ]:
         plant.reset(eta, nu, t)
         ref0 = traj.reference(t)
         rep = smc.step(eta, nu, ref0, 0.0)

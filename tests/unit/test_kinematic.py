@@ -19,8 +19,9 @@ def _ref(u_d: float, r_d: float) -> Reference:
 
 @settings(max_examples=200)
 @given(finite, finite, st.floats(-3.0, 3.0), st.floats(0.0, 2.0), st.floats(-0.5, 0.5))
-def test_lyapunov_derivative_with_corrected_sign(ex: float, ey: float, ep: float, u_d: float,
-                                                 r_d: float) -> None:
+def test_lyapunov_derivative_with_corrected_sign(
+    ex: float, ey: float, ep: float, u_d: float, r_d: float
+) -> None:
     """nu = nu_c makes V1_dot = -e^T K1 e exactly (14)."""
     k = (3.0, 2.0, 0.5)
     law = KinematicLaw(k)
@@ -87,7 +88,7 @@ def _numeric_vs_exact(dt: float) -> tuple[float, float]:
     exact = KinematicLaw((3.0, 3.0, 0.3), nu_max=(1.0, 0.5, 0.4))
     numeric = KinematicLaw((3.0, 3.0, 0.3), nu_max=(1.0, 0.5, 0.4), nu_c_dot="numeric")
     worst = scale = 0.0
-    for k in range(int(round(30.0 / dt))):
+    for k in range(round(30.0 / dt)):
         t = k * dt
         ref = traj.reference(t)
         eta, nu = _motion(t)

@@ -52,8 +52,11 @@ def test_fast_step_equals_composed_step(extra: dict) -> None:  # type: ignore[ty
         a = fast.step(eta, nu, ref, 0.01)
         b = slow.step_composed(eta, nu, ref, 0.01)
         assert a.saturated == b.saturated
-        for fa, fb in zip(a.tau_cmd + a.tau + a.e_eta + a.e_c + a.nu_c + a.w,
-                          b.tau_cmd + b.tau + b.e_eta + b.e_c + b.nu_c + b.w, strict=True):
+        for fa, fb in zip(
+            a.tau_cmd + a.tau + a.e_eta + a.e_c + a.nu_c + a.w,
+            b.tau_cmd + b.tau + b.e_eta + b.e_c + b.nu_c + b.w,
+            strict=True,
+        ):
             assert fa == pytest.approx(fb, rel=1e-12, abs=1e-12)
         assert a.w_norm == pytest.approx(b.w_norm, rel=1e-12, abs=1e-15)
 
@@ -61,11 +64,27 @@ def test_fast_step_equals_composed_step(extra: dict) -> None:  # type: ignore[ty
 @pytest.mark.parametrize("robust", ["tanh", "sign", "paper"])
 def test_matches_numpy_reference(robust: str) -> None:
     """The fast controller agrees with the obvious matrix implementation over a closed run."""
-    cfg = load_dataclass(NNConfig, {"type": "nn", "nu_max": [1.0, 0.5, 0.4], "robust": robust,
-                                    "Gamma": [1, 1, 1, 1, 2, 2, 2, 2, 2]}, source="test")
+    cfg = load_dataclass(
+        NNConfig,
+        {
+            "type": "nn",
+            "nu_max": [1.0, 0.5, 0.4],
+            "robust": robust,
+            "Gamma": [1, 1, 1, 1, 2, 2, 2, 2, 2],
+        },
+        source="test",
+    )
     ctl = build_controller(cfg, SAT)
-    ref_ctl = NumpyNNController(k=cfg.k, K_c=cfg.K_c, gamma=np.array(cfg.Gamma), k_d=cfg.K_d,
-                                robust=robust, eps=cfg.eps, nu_max=cfg.nu_max, saturation=SAT)
+    ref_ctl = NumpyNNController(
+        k=cfg.k,
+        K_c=cfg.K_c,
+        gamma=np.array(cfg.Gamma),
+        k_d=cfg.K_d,
+        robust=robust,
+        eps=cfg.eps,
+        nu_max=cfg.nu_max,
+        saturation=SAT,
+    )
     rng = random.Random(11)
     for _ in range(300):
         eta, nu, ref = _random_inputs(rng)
@@ -111,14 +130,16 @@ def test_anti_windup_freezes_learning_on_saturated_axes() -> None:
     Y = np.array(regressor(nu, nu_c, nu_c_dot))
     assert np.allclose(rep.w, 0.01 * Y.T @ e_c, atol=1e-15)
     # ... and differs from learning with the full e_c (anti_windup off)
-    free = build_controller(load_dataclass(NNConfig, {"type": "nn", "anti_windup": "off"},
-                                           source="test"), tight)
+    free = build_controller(
+        load_dataclass(NNConfig, {"type": "nn", "anti_windup": "off"}, source="test"), tight
+    )
     assert not np.allclose(free.step(eta, nu, ref, 0.01).w, rep.w)
 
 
 def test_learning_off_keeps_weights() -> None:
-    cfg = load_dataclass(NNConfig, {"type": "nn", "learning": False, "w0": [1.0] * 9},
-                         source="test")
+    cfg = load_dataclass(
+        NNConfig, {"type": "nn", "learning": False, "w0": [1.0] * 9}, source="test"
+    )
     ctl = build_controller(cfg)
     for k in range(100):
         rep = ctl.step((1.0, 2.0, 0.3), (0.2, 0.0, 0.01), TRAJ.reference(k * 0.1), 0.1)
@@ -161,9 +182,11 @@ def test_full_gamma_matrix() -> None:
 
 @pytest.mark.parametrize(
     ("mode", "e_c", "want_bias"),
-    [("paper", (0.2, -0.3, 0.0), (0.5, 0.5, 0.5)),
-     ("sign", (0.2, -0.3, 0.0), (0.5, -0.5, 0.0)),
-     ("tanh", (0.2, -0.3, 0.0), (0.5 * math.tanh(4.0), -0.5 * math.tanh(6.0), 0.0))],
+    [
+        ("paper", (0.2, -0.3, 0.0), (0.5, 0.5, 0.5)),
+        ("sign", (0.2, -0.3, 0.0), (0.5, -0.5, 0.0)),
+        ("tanh", (0.2, -0.3, 0.0), (0.5 * math.tanh(4.0), -0.5 * math.tanh(6.0), 0.0)),
+    ],
 )
 def test_robust_term_forms(mode: str, e_c, want_bias) -> None:  # type: ignore[no-untyped-def]
     rob = RobustTerm(mode=mode, k_d=(0.5, 0.5, 0.5), eps=0.05)  # type: ignore[arg-type]
@@ -176,13 +199,14 @@ def test_robust_term_forms(mode: str, e_c, want_bias) -> None:  # type: ignore[n
 def test_closed_loop_learning_reduces_error_on_nominal_plant() -> None:
     """With the true model as plant and no disturbance, the NN with learning tracks better than
     without (a property the whole paper rests on)."""
-    from asvpilot_sim.plant import Cybership2
     from asvpilot.model import PARAMETER_SETS
+    from asvpilot_sim.plant import Cybership2
 
     results = {}
     for learning in (True, False):
-        cfg = load_dataclass(NNConfig, {"type": "nn", "nu_max": [1.0, 0.5, 0.4],
-                                        "learning": learning}, source="test")
+        cfg = load_dataclass(
+            NNConfig, {"type": "nn", "nu_max": [1.0, 0.5, 0.4], "learning": learning}, source="test"
+        )
         ctl = build_controller(cfg, SAT)
         plant = Cybership2(PARAMETER_SETS["skjetne2004"], saturation=SAT)
         plant.reset((0.0, 10.0, 0.0), (0.5, 0.0, -0.05))

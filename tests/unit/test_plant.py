@@ -8,7 +8,7 @@ import pytest
 from asvpilot.control.base import Saturation
 from asvpilot.model import PARAMETER_SETS, DampingTerm, ModelConfig, build_params
 from asvpilot_sim.disturbance import CurrentConfig, OceanCurrent
-from asvpilot_sim.plant import Cybership2, Diverged
+from asvpilot_sim.plant import Cybership2, DivergenceError
 
 P = PARAMETER_SETS["skjetne2004"]
 
@@ -41,7 +41,7 @@ def test_steady_surge_speed_balances_damping() -> None:
 
 def test_disturbance_sign_is_the_papers() -> None:
     """M nu_dot + C nu + D nu = tau - tau_d: a positive surge tau_d slows the vessel."""
-    from asvpilot_sim.disturbance import build_disturbance, ConstantDisturbanceConfig
+    from asvpilot_sim.disturbance import ConstantDisturbanceConfig, build_disturbance
 
     d = build_disturbance([ConstantDisturbanceConfig(type="constant", tau_d=(2.0, 0.0, 0.0))])
     a, b = Cybership2(P), Cybership2(P, disturbance=d)
@@ -75,10 +75,10 @@ def test_actuator_limits_applied() -> None:
 def test_divergence_is_reported_not_nan() -> None:
     plant = Cybership2(P, max_substeps=50)
     plant.reset((0.0, 0.0, 0.0))
-    with pytest.raises(Diverged, match="diverged at t="):
+    with pytest.raises(DivergenceError, match="diverged at t="):
         for _ in range(1000):
             plant.advance((1e7, 1e7, 1e6), 0.01)
-    with pytest.raises(Diverged, match="non-finite force"):
+    with pytest.raises(DivergenceError, match="non-finite force"):
         plant.advance((math.nan, 0.0, 0.0), 0.01)
 
 
@@ -90,14 +90,17 @@ def test_stiffness_guard_adds_substeps_when_needed() -> None:
     step = guarded.advance((0.0, 0.0, 0.0), 0.01)
     assert step.substeps > 1
     assert 0.0 < guarded.u < 40.0  # decelerated smoothly
-    with pytest.raises(Diverged):  # one RK4 step of 10 ms at 40 m/s is unstable
+    with pytest.raises(DivergenceError):  # one RK4 step of 10 ms at 40 m/s is unstable
         for _ in range(5):
             plain.advance((0.0, 0.0, 0.0), 0.01)
 
 
 def test_model_config_scaling_and_overrides() -> None:
-    p = build_params(ModelConfig(mass_scale=1.3, damping_scale=0.5, overrides={"m33": 4.0,
-                                 "d11": DampingTerm(1.0, 2.0)}))
+    p = build_params(
+        ModelConfig(
+            mass_scale=1.3, damping_scale=0.5, overrides={"m33": 4.0, "d11": DampingTerm(1.0, 2.0)}
+        )
+    )
     assert p.m11 == pytest.approx(25.8 * 1.3) and p.m33 == 4.0
     assert p.d22.c_v == pytest.approx(36.47287 * 0.5)
     assert p.d11 == DampingTerm(1.0, 2.0)

@@ -21,11 +21,13 @@ def _printed_regressor(nu, nu_c, nu_c_dot):  # type: ignore[no-untyped-def]
     u, v, r = nu
     uc, vc, rc = nu_c
     ucd, vcd, rcd = nu_c_dot
-    return np.array([
-        [ucd, -v * r, 0, 0, uc, 0, 0, 0, 0],
-        [u * v, vcd, rcd, 0, 0, vc, rc, 0, 0],
-        [-u * v, u * v, vcd, rcd, 0, 0, 0, vc, rc],
-    ])
+    return np.array(
+        [
+            [ucd, -v * r, 0, 0, uc, 0, 0, 0, 0],
+            [u * v, vcd, rcd, 0, 0, vc, rc, 0, 0],
+            [-u * v, u * v, vcd, rcd, 0, 0, 0, vc, rc],
+        ]
+    )
 
 
 @pytest.mark.parametrize("seed", range(50))
@@ -55,6 +57,9 @@ def test_sparse_products_match_full_matrix(seed: int) -> None:
     w = list(rng.normal(size=9))
     e = tuple(rng.normal(size=3))
     Y = np.array(regressor(nu, nu_c, nu_c_dot))
-    assert np.allclose(regressor_dot(nu, nu_c, nu_c_dot, w), Y @ np.array(w), rtol=1e-13, atol=1e-13)
-    assert np.allclose(regressor_transpose_dot(nu, nu_c, nu_c_dot, e), Y.T @ np.array(e),
-                       rtol=1e-13, atol=1e-13)
+    assert np.allclose(
+        regressor_dot(nu, nu_c, nu_c_dot, w), Y @ np.array(w), rtol=1e-13, atol=1e-13
+    )
+    assert np.allclose(
+        regressor_transpose_dot(nu, nu_c, nu_c_dot, e), Y.T @ np.array(e), rtol=1e-13, atol=1e-13
+    )

@@ -17,7 +17,8 @@ from asvpilot.trajectory import (
 
 LAWNMOWER = WaypointPath(
     lawnmower_waypoints(start_n=0, start_e=0, leg_length=30, spacing=8, legs=4, heading=0.3),
-    speed=0.4, blend_time=10.0,
+    speed=0.4,
+    blend_time=10.0,
 )
 TRAJECTORIES = {
     "paper_ellipse": Ellipse(15.0, 10.0, 0.1),
@@ -25,8 +26,13 @@ TRAJECTORIES = {
     "ccw_circle": Ellipse(5.0, 5.0, -0.08, 2.0, -1.0),
     "figure_eight": FigureEight(12.0, 6.0, 0.03),
     "lawnmower": LAWNMOWER,
-    "waypoints_at_speed": WaypointPath([(0, 0), (20, 0), (20, 15), (40, 30)], speed=0.5,
-                                       blend_time=8.0, from_rest=False, to_rest=False),
+    "waypoints_at_speed": WaypointPath(
+        [(0, 0), (20, 0), (20, 15), (40, 30)],
+        speed=0.5,
+        blend_time=8.0,
+        from_rest=False,
+        to_rest=False,
+    ),
     "transformed": Transformed(Ellipse(10.0, 10.0, 0.05), dx=3.0, dy=-2.0, dpsi=0.7, t0=5.0),
 }
 

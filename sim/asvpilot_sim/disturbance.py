@@ -90,10 +90,12 @@ class CurrentConfig:
     """Ocean current in the earth frame, optionally varying slowly in magnitude and direction."""
 
     velocity_ned: tuple[float, float] = param(doc="mean water velocity (north, east)", unit="m/s")
-    magnitude_variation: float = param(0.0, ge=0.0, le=1.0,
-                                       doc="relative amplitude of the speed oscillation")
-    direction_variation: float = param(0.0, ge=0.0, doc="amplitude of the direction oscillation",
-                                       unit="rad")
+    magnitude_variation: float = param(
+        0.0, ge=0.0, le=1.0, doc="relative amplitude of the speed oscillation"
+    )
+    direction_variation: float = param(
+        0.0, ge=0.0, doc="amplitude of the direction oscillation", unit="rad"
+    )
     period: float = param(300.0, gt=0.0, doc="period of the slow variation", unit="s")
 
 

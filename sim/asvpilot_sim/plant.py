@@ -20,7 +20,7 @@ refreshed whenever the velocities moved by 5 %): the paper's literal
 scenarios ask for 10^3-10^6 N and make the nonlinear damping very stiff. A period whose
 result is non-finite is retried from its start with 4x the sub-steps, up to ``max_substeps``.
 Beyond that, or when the speed exceeds the sanity bounds, the run stops with a
-:class:`Diverged` result ("diverged at t=...") instead of producing NaN.
+:class:`DivergenceError` result ("diverged at t=...") instead of producing NaN.
 """
 
 from __future__ import annotations
@@ -37,10 +37,10 @@ from asvpilot_sim.disturbance import ForceFn, OceanCurrent
 Vec3 = tuple[float, float, float]
 Deriv = Callable[..., tuple[float, float, float, float, float, float]]
 
-__all__ = ["Cybership2", "Diverged", "PlantStep"]
+__all__ = ["Cybership2", "DivergenceError", "PlantStep"]
 
 
-class Diverged(RuntimeError):
+class DivergenceError(RuntimeError):
     """The simulation left the physically meaningful region (or became non-finite)."""
 
     def __init__(self, t: float, reason: str) -> None:
@@ -84,8 +84,16 @@ def make_derivative(
     cur = current.at if current is not None else None
 
     def f(
-        t: float, x: float, y: float, psi: float, u: float, v: float, r: float,
-        X: float, Y: float, N: float,
+        t: float,
+        x: float,
+        y: float,
+        psi: float,
+        u: float,
+        v: float,
+        r: float,
+        X: float,
+        Y: float,
+        N: float,
     ) -> tuple[float, float, float, float, float, float]:
         c = cos(psi)
         s = sin(psi)
@@ -221,12 +229,12 @@ class Cybership2:
 
         Raises
         ------
-        Diverged
+        DivergenceError
             When the state becomes non-finite or exceeds the sanity bounds.
         """
         for val in tau_cmd:
             if not math.isfinite(val):
-                raise Diverged(self.t, f"non-finite force command {tau_cmd}")
+                raise DivergenceError(self.t, f"non-finite force command {tau_cmd}")
         (X, Y, N), _ = self.saturation.apply(*tau_cmd)
         n = max(1, round(dt * self.physics_rate_hz))
         if self.stiffness_guard:
@@ -249,20 +257,26 @@ class Cybership2:
         start = (self.t, self.x, self.y, self.psi, self.u, self.v, self.r)
         while True:
             if n > self.max_substeps:
-                raise Diverged(self.t, f"too stiff: needs more than {self.max_substeps} RK4 "
-                                       f"sub-steps in {dt:g} s (u={self.u:.3g} m/s, r={self.r:.3g} rad/s)")
+                raise DivergenceError(
+                    self.t,
+                    f"too stiff: needs more than {self.max_substeps} RK4 "
+                    f"sub-steps in {dt:g} s (u={self.u:.3g} m/s, r={self.r:.3g} rad/s)",
+                )
             state = self._integrate(start, X, Y, N, dt, n)
             if all(math.isfinite(z) for z in state):
                 break
             n *= 4
-        t_end, x, y, p, u, v, r = state
+        t_end, _x, _y, p, u, v, r = state
         self.t, self.x, self.y, self.psi, self.u, self.v, self.r = state
         self.psi = wrap_pi(p)
         self.total_substeps += n
         speed = math.hypot(u, v)
         if speed > self.max_speed or abs(r) > self.max_yaw_rate:
-            raise Diverged(t_end, f"speed {speed:.3g} m/s or yaw rate {r:.3g} rad/s beyond the "
-                                  f"sanity bounds ({self.max_speed:g} m/s, {self.max_yaw_rate:g} rad/s)")
+            raise DivergenceError(
+                t_end,
+                f"speed {speed:.3g} m/s or yaw rate {r:.3g} rad/s beyond the "
+                f"sanity bounds ({self.max_speed:g} m/s, {self.max_yaw_rate:g} rad/s)",
+            )
         return PlantStep((X, Y, N), n)
 
     def _integrate(
@@ -277,12 +291,42 @@ class Cybership2:
             t = t0 + i * h
             a1, b1, c1, d1, e1, g1 = f(t, x, y, p, u, v, r, X, Y, N)
             th = t + h2
-            a2, b2, c2, d2, e2, g2 = f(th, x + h2 * a1, y + h2 * b1, p + h2 * c1,
-                                       u + h2 * d1, v + h2 * e1, r + h2 * g1, X, Y, N)
-            a3, b3, c3, d3, e3, g3 = f(th, x + h2 * a2, y + h2 * b2, p + h2 * c2,
-                                       u + h2 * d2, v + h2 * e2, r + h2 * g2, X, Y, N)
-            a4, b4, c4, d4, e4, g4 = f(t + h, x + h * a3, y + h * b3, p + h * c3,
-                                       u + h * d3, v + h * e3, r + h * g3, X, Y, N)
+            a2, b2, c2, d2, e2, g2 = f(
+                th,
+                x + h2 * a1,
+                y + h2 * b1,
+                p + h2 * c1,
+                u + h2 * d1,
+                v + h2 * e1,
+                r + h2 * g1,
+                X,
+                Y,
+                N,
+            )
+            a3, b3, c3, d3, e3, g3 = f(
+                th,
+                x + h2 * a2,
+                y + h2 * b2,
+                p + h2 * c2,
+                u + h2 * d2,
+                v + h2 * e2,
+                r + h2 * g2,
+                X,
+                Y,
+                N,
+            )
+            a4, b4, c4, d4, e4, g4 = f(
+                t + h,
+                x + h * a3,
+                y + h * b3,
+                p + h * c3,
+                u + h * d3,
+                v + h * e3,
+                r + h * g3,
+                X,
+                Y,
+                N,
+            )
             x += h6 * (a1 + 2.0 * (a2 + a3) + a4)
             y += h6 * (b1 + 2.0 * (b2 + b3) + b4)
             p += h6 * (c1 + 2.0 * (c2 + c3) + c4)

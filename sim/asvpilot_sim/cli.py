@@ -19,7 +19,13 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from asvpilot.config import ConfigError
-from asvpilot_sim.scenario import RunLog, ScenarioConfig, load_scenario, run_controller, write_outputs
+from asvpilot_sim.scenario import (
+    RunLog,
+    ScenarioConfig,
+    load_scenario,
+    run_controller,
+    write_outputs,
+)
 
 EXIT_OK = 0
 EXIT_DIVERGED = 1
@@ -39,10 +45,16 @@ def _parser() -> argparse.ArgumentParser:
         "OUT/<controller>.csv and OUT/metrics.json. Exit 1 if a run diverged, 2 on a bad file.",
     )
     run.add_argument("scenario", type=Path, help="scenario YAML (see docs/config.md)")
-    run.add_argument("--out", type=Path, default=None,
-                     help="output folder (default: runs/<scenario name>)")
-    run.add_argument("--only", action="append", default=None, metavar="NAME",
-                     help="run only this controller (repeatable)")
+    run.add_argument(
+        "--out", type=Path, default=None, help="output folder (default: runs/<scenario name>)"
+    )
+    run.add_argument(
+        "--only",
+        action="append",
+        default=None,
+        metavar="NAME",
+        help="run only this controller (repeatable)",
+    )
     run.add_argument("--duration", type=float, default=None, help="override duration [s]")
     run.add_argument("--control-rate", type=float, default=None, help="override control rate [Hz]")
     run.add_argument("--physics-rate", type=float, default=None, help="override physics rate [Hz]")
@@ -52,8 +64,11 @@ def _parser() -> argparse.ArgumentParser:
 
 def _override(cfg: ScenarioConfig, args: argparse.Namespace) -> ScenarioConfig:
     changes: dict[str, Any] = {}
-    for key, val in (("duration", args.duration), ("control_rate_hz", args.control_rate),
-                     ("physics_rate_hz", args.physics_rate)):
+    for key, val in (
+        ("duration", args.duration),
+        ("control_rate_hz", args.control_rate),
+        ("physics_rate_hz", args.physics_rate),
+    ):
         if val is not None:
             if not (math.isfinite(val) and val > 0):
                 raise ConfigError("command line", key, "a number > 0", val)
@@ -80,23 +95,40 @@ def _fmt(x: Any, spec: str = ".4g") -> str:
 
 def summary_table(metrics: dict[str, Any], logs: list[RunLog], title: str) -> Table:
     """The rich table printed at the end of a run."""
-    table = Table(title=title, title_justify="left",
-                  caption="||e|| in m (heading in rad), IAE in m s, tau in N, N, N m",
-                  caption_justify="left")
-    for col, just in (("controller", "left"), ("RMS ss", "right"), ("max ss", "right"),
-                      ("peak", "right"), ("IAE", "right"), ("max |tau|", "right"),
-                      ("wall s", "right"), ("status", "left")):
+    table = Table(
+        title=title,
+        title_justify="left",
+        caption="||e|| in m (heading in rad), IAE in m s, tau in N, N, N m",
+        caption_justify="left",
+    )
+    for col, just in (
+        ("controller", "left"),
+        ("RMS ss", "right"),
+        ("max ss", "right"),
+        ("peak", "right"),
+        ("IAE", "right"),
+        ("max |tau|", "right"),
+        ("wall s", "right"),
+        ("status", "left"),
+    ):
         table.add_column(col, justify=just)  # type: ignore[arg-type]
     for log in logs:
         m = metrics[log.controller]
         tau = m["max_abs_tau"]
-        status = (f"[red]diverged at t={m['diverged_at']:.3f} s: {escape(m['reason'])}[/red]"
-                  if m["diverged"] else "[green]ok[/green]")
+        status = (
+            f"[red]diverged at t={m['diverged_at']:.3f} s: {escape(m['reason'])}[/red]"
+            if m["diverged"]
+            else "[green]ok[/green]"
+        )
         table.add_row(
-            log.controller, _fmt(m["rms_error_norm_ss"]), _fmt(m["max_error_norm_ss"]),
-            _fmt(m["peak_error_norm"]), _fmt(m["iae"]),
+            log.controller,
+            _fmt(m["rms_error_norm_ss"]),
+            _fmt(m["max_error_norm_ss"]),
+            _fmt(m["peak_error_norm"]),
+            _fmt(m["iae"]),
             "—" if tau is None else ", ".join(f"{x:.3g}" for x in tau),
-            f"{log.wall_time_s:.2f}", status,
+            f"{log.wall_time_s:.2f}",
+            status,
         )
     return table
 
@@ -106,8 +138,14 @@ def cmd_run(args: argparse.Namespace, console: Console) -> int:
     out = args.out or Path("runs") / cfg.name
     logs: list[RunLog] = []
     show = not args.quiet and console.is_terminal
-    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.fields[t]}"),
-                  TimeElapsedColumn(), console=console, disable=not show) as progress:
+    with Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        TextColumn("{task.fields[t]}"),
+        TimeElapsedColumn(),
+        console=console,
+        disable=not show,
+    ) as progress:
         for ctl in cfg.controllers:
             task = progress.add_task(ctl.name, total=cfg.duration, t="")
 
@@ -118,8 +156,14 @@ def cmd_run(args: argparse.Namespace, console: Console) -> int:
             progress.update(task, completed=cfg.duration)
     metrics = write_outputs(out, logs, cfg)
     ss = metrics[logs[0].controller]["ss_window"]
-    console.print(summary_table(metrics, logs, f"{cfg.name}: {cfg.duration:g} s, steady state "
-                                               f"{ss[0]:.1f}-{ss[1]:.1f} s, error norm (41)"))
+    console.print(
+        summary_table(
+            metrics,
+            logs,
+            f"{cfg.name}: {cfg.duration:g} s, steady state "
+            f"{ss[0]:.1f}-{ss[1]:.1f} s, error norm (41)",
+        )
+    )
     console.print(f"wrote {out}/metrics.json and {len(logs)} CSV file(s)")
     return EXIT_DIVERGED if any(log.diverged for log in logs) else EXIT_OK
 

@@ -26,8 +26,13 @@ from asvpilot.control.factory import ControllerConfig, build_controller
 from asvpilot.frames import wrap_pi
 from asvpilot.model import ModelConfig, build_params
 from asvpilot.trajectory import TrajectoryConfig, build_trajectory
-from asvpilot_sim.disturbance import CurrentConfig, DisturbanceConfig, OceanCurrent, build_disturbance
-from asvpilot_sim.plant import Cybership2, Diverged
+from asvpilot_sim.disturbance import (
+    CurrentConfig,
+    DisturbanceConfig,
+    OceanCurrent,
+    build_disturbance,
+)
+from asvpilot_sim.plant import Cybership2, DivergenceError
 
 __all__ = [
     "COLUMNS",
@@ -43,8 +48,26 @@ __all__ = [
 
 #: CSV columns shared by the offline runner and the service's run log.
 COLUMNS = (
-    "t", "x", "y", "psi", "u", "v", "r", "x_d", "y_d", "psi_d", "e_x", "e_y", "e_psi",
-    "tau_cmd_u", "tau_cmd_v", "tau_cmd_r", "tau_u", "tau_v", "tau_r", "w_norm",
+    "t",
+    "x",
+    "y",
+    "psi",
+    "u",
+    "v",
+    "r",
+    "x_d",
+    "y_d",
+    "psi_d",
+    "e_x",
+    "e_y",
+    "e_psi",
+    "tau_cmd_u",
+    "tau_cmd_v",
+    "tau_cmd_r",
+    "tau_u",
+    "tau_v",
+    "tau_r",
+    "w_norm",
 )
 
 
@@ -66,11 +89,19 @@ def _limits(value: Any, ctx: _Ctx) -> tuple[float, float, float]:
 class ActuatorLimitsConfig:
     """Per-axis force limits, asymmetric allowed. ``tau_min`` defaults to ``-tau_max``."""
 
-    tau_max: tuple[float, float, float] = param(parse=_limits, doc="upper limits (null: none)",
-                                                unit="N, N, N m")
-    tau_min: tuple[float, float, float] | None = param(None, parse=_limits,
-                                                       doc="lower limits (default -tau_max)",
-                                                       unit="N, N, N m")
+    tau_max: tuple[float, float, float] = param(
+        parse=_limits,
+        type_doc="list of 3 numbers or nulls",
+        doc="upper limits (null: none)",
+        unit="N, N, N m",
+    )
+    tau_min: tuple[float, float, float] | None = param(
+        None,
+        parse=_limits,
+        type_doc="list of 3 numbers or nulls, or null",
+        doc="lower limits (default -tau_max)",
+        unit="N, N, N m",
+    )
 
     def saturation(self) -> Saturation:
         hi = tuple(math.inf if math.isnan(x) else x for x in self.tau_max)
@@ -88,10 +119,12 @@ class ActuatorLimitsConfig:
 class InitialConfig:
     """Initial state of the vessel."""
 
-    eta: tuple[float, float, float] = param((0.0, 0.0, 0.0), doc="pose (north, east, yaw)",
-                                            unit="m, m, rad")
-    nu: tuple[float, float, float] = param((0.0, 0.0, 0.0), doc="body velocity (u, v, r)",
-                                           unit="m/s, m/s, rad/s")
+    eta: tuple[float, float, float] = param(
+        (0.0, 0.0, 0.0), doc="pose (north, east, yaw)", unit="m, m, rad"
+    )
+    nu: tuple[float, float, float] = param(
+        (0.0, 0.0, 0.0), doc="body velocity (u, v, r)", unit="m/s, m/s, rad/s"
+    )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -108,7 +141,8 @@ class MetricsConfig:
     """How the summary figures are computed."""
 
     ss_window: tuple[float, float] | None = param(
-        None, doc="steady-state window [t0, t1]; null = the last two thirds of the run", unit="s")
+        None, doc="steady-state window [t0, t1]; null = the last two thirds of the run", unit="s"
+    )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -119,14 +153,16 @@ class ScenarioConfig:
     description: str = param("", doc="free text")
     duration: float = param(doc="simulated time", unit="s", gt=0.0)
     control_rate_hz: float = param(100.0, gt=0.0, le=10000.0, doc="controller rate", unit="Hz")
-    physics_rate_hz: float = param(1000.0, gt=0.0, le=1e6, doc="nominal RK4 sub-step rate",
-                                   unit="Hz")
+    physics_rate_hz: float = param(
+        1000.0, gt=0.0, le=1e6, doc="nominal RK4 sub-step rate", unit="Hz"
+    )
     stiffness_guard: bool = param(True, doc="raise the sub-step count where the plant is stiff")
     plant: ModelConfig = param(default_factory=ModelConfig, doc="true plant model")
     disturbance: tuple[DisturbanceConfig, ...] = param((), doc="force disturbances, summed")
     current: CurrentConfig | None = param(None, doc="ocean current (earth frame)")
     actuator_limits: ActuatorLimitsConfig | None = param(
-        None, doc="actuator limits for plant and controllers; null = unlimited (paper)")
+        None, doc="actuator limits for plant and controllers; null = unlimited (paper)"
+    )
     initial: InitialConfig = param(default_factory=InitialConfig, doc="initial state")
     trajectory: TrajectoryConfig = param(doc="reference trajectory")
     controllers: tuple[ControllerConfig, ...] = param(doc="controllers to run, one run each")
@@ -193,7 +229,8 @@ class RunLog:
     extra: dict[str, Any] = field(default_factory=dict)
 
     def column(self, name: str) -> np.ndarray:
-        return self.data[:, COLUMNS.index(name)]
+        col: np.ndarray = self.data[:, COLUMNS.index(name)]
+        return col
 
 
 def run_controller(
@@ -213,7 +250,7 @@ def run_controller(
     ctl = build_controller(ctl_cfg, sat)
     traj = build_trajectory(cfg.trajectory)
     dt = 1.0 / cfg.control_rate_hz
-    steps = int(round(cfg.duration * cfg.control_rate_hz))
+    steps = round(cfg.duration * cfg.control_rate_hz)
     rows: list[tuple[float, ...]] = []
     append = rows.append
     diverged_at: float | None = None
@@ -227,29 +264,52 @@ def run_controller(
         ref = traj.reference(t)
         rep = ctl.step(eta, nu, ref, dt)
         tau = rep.tau
-        append((
-            t, eta[0], eta[1], eta[2], nu[0], nu[1], nu[2], ref.x_d, ref.y_d, ref.psi_d,
-            eta[0] - ref.x_d, eta[1] - ref.y_d, wrap_pi(eta[2] - ref.psi_d),
-            rep.tau_cmd[0], rep.tau_cmd[1], rep.tau_cmd[2], tau[0], tau[1], tau[2], rep.w_norm,
-        ))
+        append(
+            (
+                t,
+                eta[0],
+                eta[1],
+                eta[2],
+                nu[0],
+                nu[1],
+                nu[2],
+                ref.x_d,
+                ref.y_d,
+                ref.psi_d,
+                eta[0] - ref.x_d,
+                eta[1] - ref.y_d,
+                wrap_pi(eta[2] - ref.psi_d),
+                rep.tau_cmd[0],
+                rep.tau_cmd[1],
+                rep.tau_cmd[2],
+                tau[0],
+                tau[1],
+                tau[2],
+                rep.w_norm,
+            )
+        )
         if k == steps:
             break
         try:
             plant.advance(tau, dt)
-        except Diverged as exc:
+        except DivergenceError as exc:
             diverged_at, reason = exc.t, exc.reason
             break
         if progress is not None and k % every == 0:
             progress(t)
     wall = time.perf_counter() - t0
     data = np.array(rows, dtype=float)
-    return RunLog(ctl_cfg.name, data, diverged_at is not None, diverged_at, reason, wall,
-                  plant.total_substeps)
+    return RunLog(
+        ctl_cfg.name, data, diverged_at is not None, diverged_at, reason, wall, plant.total_substeps
+    )
 
 
 def error_norm(log: RunLog) -> np.ndarray:
     """Error norm (41): sqrt(x_e^2 + y_e^2 + psi_e^2), heading error wrapped."""
-    return np.sqrt(log.column("e_x") ** 2 + log.column("e_y") ** 2 + log.column("e_psi") ** 2)
+    norm: np.ndarray = np.sqrt(
+        log.column("e_x") ** 2 + log.column("e_y") ** 2 + log.column("e_psi") ** 2
+    )
+    return norm
 
 
 def metrics(log: RunLog, cfg: ScenarioConfig) -> dict[str, Any]:
@@ -263,8 +323,15 @@ def metrics(log: RunLog, cfg: ScenarioConfig) -> dict[str, Any]:
     w = cfg.metrics.ss_window or (cfg.duration / 3.0, cfg.duration)
     out: dict[str, Any] = {"ss_window": [float(w[0]), float(w[1])], "diverged": log.diverged}
     if log.diverged:
-        out.update(rms_error_norm_ss=None, max_error_norm_ss=None, peak_error_norm=None, iae=None,
-                   max_abs_tau=None, diverged_at=log.diverged_at, reason=log.reason)
+        out.update(
+            rms_error_norm_ss=None,
+            max_error_norm_ss=None,
+            peak_error_norm=None,
+            iae=None,
+            max_abs_tau=None,
+            diverged_at=log.diverged_at,
+            reason=log.reason,
+        )
         return out
     t = log.column("t")
     en = error_norm(log)
