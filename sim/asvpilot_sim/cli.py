@@ -116,7 +116,7 @@ def summary_table(metrics: dict[str, Any], logs: list[RunLog], title: str) -> Ta
         m = metrics[log.controller]
         tau = m["max_abs_tau"]
         status = (
-            f"[red]diverged at t={m['diverged_at']:.3f} s: {escape(m['reason'])}[/red]"
+            f"[red]diverged t={m['diverged_at']:.3f} s[/red]"
             if m["diverged"]
             else "[green]ok[/green]"
         )
@@ -164,7 +164,14 @@ def cmd_run(args: argparse.Namespace, console: Console) -> int:
             f"{ss[0]:.1f}-{ss[1]:.1f} s, error norm (41)",
         )
     )
-    console.print(f"wrote {out}/metrics.json and {len(logs)} CSV file(s)")
+    for log in logs:
+        if log.diverged:
+            console.print(
+                f"[red]{log.controller}: diverged at t={log.diverged_at:.3f} s:[/red] "
+                f"{escape(log.reason)}",
+                highlight=False,
+            )
+    console.print(f"wrote {out}/metrics.json and {len(logs)} CSV file(s)", highlight=False)
     return EXIT_DIVERGED if any(log.diverged for log in logs) else EXIT_OK
 
 

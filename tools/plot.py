@@ -1,0 +1,139 @@
+"""Turn an ``asvpilot-sim run`` output folder into PNG figures like the paper's Figs 3-8.
+
+    python -m tools.plot DIR [--out FIGDIR]
+
+Needs the optional plotting extra (``pip install -e '.[plots]'``). Writes, per controller,
+``<name>-trajectory.png`` (Figs 3/7), ``<name>-errors.png`` (Fig 4), ``<name>-velocities.png``
+(Fig 5), ``<name>-forces.png`` (Fig 6, commanded dashed, applied solid), and
+``error-norm.png`` comparing every controller's error norm (41) (Fig 8).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+
+def _load(path: Path) -> dict[str, np.ndarray]:
+    with open(path, newline="") as fh:
+        rows = list(csv.reader(fh))
+    data = np.array(rows[1:], dtype=float)
+    return {name: data[:, i] for i, name in enumerate(rows[0])}
+
+
+def plot_dir(run_dir: Path, out_dir: Path) -> list[Path]:
+    """Write the figures for every ``*.csv`` in ``run_dir``; return the files written."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written: list[Path] = []
+    runs = {p.stem: _load(p) for p in sorted(run_dir.glob("*.csv"))}
+    if not runs:
+        raise FileNotFoundError(f"{run_dir}: no <controller>.csv files")
+    metrics_path = run_dir / "metrics.json"
+    metrics = json.loads(metrics_path.read_text()) if metrics_path.exists() else {}
+
+    def save(fig: plt.Figure, name: str) -> None:
+        path = out_dir / name
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        written.append(path)
+
+    for name, d in runs.items():
+        t = d["t"]
+        # NED: north up, east to the right
+        fig, ax = plt.subplots(figsize=(6, 6))
+        ax.plot(d["y_d"], d["x_d"], "k--", lw=1.2, label="desired")
+        ax.plot(d["y"], d["x"], "C0", lw=1.5, label=name)
+        ax.plot(d["y"][0], d["x"][0], "o", color="C3", label="start")
+        ax.set_xlabel("east y [m]")
+        ax.set_ylabel("north x [m]")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(alpha=0.3)
+        ax.legend()
+        ax.set_title(f"{name}: trajectory")
+        save(fig, f"{name}-trajectory.png")
+
+        fig, axes = plt.subplots(3, 1, figsize=(8, 6), sharex=True)
+        for ax, col, label in zip(
+            axes, ("e_x", "e_y", "e_psi"), ("x_e [m]", "y_e [m]", "psi_e [rad]"), strict=True
+        ):
+            ax.plot(t, d[col], "C0")
+            ax.set_ylabel(label)
+            ax.grid(alpha=0.3)
+        axes[-1].set_xlabel("t [s]")
+        axes[0].set_title(f"{name}: tracking errors (earth frame)")
+        save(fig, f"{name}-errors.png")
+
+        fig, axes = plt.subplots(3, 1, figsize=(8, 6), sharex=True)
+        for ax, col, label in zip(
+            axes, ("u", "v", "r"), ("u [m/s]", "v [m/s]", "r [rad/s]"), strict=True
+        ):
+            ax.plot(t, d[col], "C0")
+            ax.set_ylabel(label)
+            ax.grid(alpha=0.3)
+        axes[-1].set_xlabel("t [s]")
+        axes[0].set_title(f"{name}: body velocities")
+        save(fig, f"{name}-velocities.png")
+
+        fig, axes = plt.subplots(3, 1, figsize=(8, 6), sharex=True)
+        for ax, axis, label in zip(
+            axes, ("u", "v", "r"), ("tau_1 [N]", "tau_2 [N]", "tau_3 [N m]"), strict=True
+        ):
+            ax.plot(t, d[f"tau_cmd_{axis}"], "C1--", lw=1, label="commanded")
+            ax.plot(t, d[f"tau_{axis}"], "C0", lw=1.3, label="applied")
+            ax.set_ylabel(label)
+            ax.grid(alpha=0.3)
+        axes[0].legend(loc="upper right")
+        axes[-1].set_xlabel("t [s]")
+        axes[0].set_title(f"{name}: control forces")
+        save(fig, f"{name}-forces.png")
+
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for i, (name, d) in enumerate(runs.items()):
+        norm = np.sqrt(d["e_x"] ** 2 + d["e_y"] ** 2 + d["e_psi"] ** 2)
+        m = metrics.get(name, {})
+        label = name
+        if m.get("rms_error_norm_ss") is not None:
+            label += f" (RMS ss {m['rms_error_norm_ss']:.3g})"
+        elif m.get("diverged"):
+            label += " (diverged)"
+        ax.semilogy(d["t"], np.maximum(norm, 1e-6), f"C{i}", label=label)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("||eta_e|| (41)")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend()
+    ax.set_title("error norm comparison")
+    save(fig, "error-norm.png")
+    return written
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("run_dir", type=Path, help="output folder of 'asvpilot-sim run'")
+    ap.add_argument("--out", type=Path, default=None, help="figure folder (default: DIR/figures)")
+    args = ap.parse_args(argv)
+    try:
+        files = plot_dir(args.run_dir, args.out or args.run_dir / "figures")
+    except ImportError:
+        print("tools.plot needs matplotlib: pip install -e '.[plots]'", file=sys.stderr)
+        return 2
+    except FileNotFoundError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    for f in files:
+        print(f)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
