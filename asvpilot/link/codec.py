@@ -1,0 +1,158 @@
+"""One MAVLink 2 codec per link: pack, parse with counters, optional signing.
+
+pymavlink's :class:`MAVLink` object holds sequence numbers, parser state and signing state,
+so each socket gets its own. Parsing is robust: bytes that are not a valid packet (bad CRC,
+unknown message, truncated, garbage) are counted as malformed and dropped, never raised.
+Sequence gaps are counted per (sysid, compid) as lost packets.
+
+Signing (MAVLink 2): a 32-byte secret key; outgoing packets are signed, incoming signatures
+are checked by pymavlink (including its replay protection: timestamps must increase per
+(link id, sysid, compid)). Unsigned or badly signed packets still reach the caller with
+``msg.get_signed() == False`` so that the caller can apply its own policy and count them;
+the key itself is never logged or shown.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+__all__ = ["LinkCounters", "MavCodec", "load_signing_key", "mavlink"]
+
+# Signing timestamps count 10 us since 2015-01-01 00:00:00 UTC.
+_SIGNING_EPOCH = 1420070400
+
+
+class SigningKeyError(ValueError):
+    """A signing key file that cannot be used (the message never contains the key)."""
+
+
+def load_signing_key(path: str | Path) -> bytes:
+    """Read a 32-byte MAVLink 2 signing key: raw 32 bytes, or 64 hex digits in a text file."""
+    p = Path(path)
+    try:
+        data = p.read_bytes()
+    except OSError as exc:
+        raise SigningKeyError(f"{p}: cannot read signing key ({exc.strerror})") from None
+    if len(data) == 32:
+        return data
+    text = data.decode("ascii", errors="replace").strip()
+    if len(text) == 64:
+        try:
+            return bytes.fromhex(text)
+        except ValueError:
+            pass
+    raise SigningKeyError(f"{p}: expected 32 raw bytes or 64 hex digits, got {len(data)} bytes")
+
+
+@dataclass
+class LinkCounters:
+    """What crossed one link."""
+
+    rx_bytes: int = 0
+    rx_packets: int = 0
+    rx_malformed: int = 0
+    rx_lost: int = 0
+    tx_packets: int = 0
+    tx_bytes: int = 0
+    tx_dropped: int = 0
+    rejected: dict[str, int] = field(default_factory=dict)
+
+    def reject(self, reason: str) -> None:
+        self.rejected[reason] = self.rejected.get(reason, 0) + 1
+
+    @property
+    def rx_rejected(self) -> int:
+        return sum(self.rejected.values())
+
+
+class MavCodec:
+    """Packs and parses MAVLink 2 for one link, counting what happens.
+
+    Parameters
+    ----------
+    sysid, compid : int
+        Our identity in outgoing packets.
+    key : bytes or None
+        32-byte signing key; None disables signing.
+    link_id : int
+        Signing link id of outgoing packets.
+    """
+
+    def __init__(
+        self, *, sysid: int, compid: int, key: bytes | None = None, link_id: int = 0
+    ) -> None:
+        if not (0 < sysid < 256 and 0 <= compid < 256):
+            raise ValueError(f"sysid must be 1-255 and compid 0-255, got {sysid}, {compid}")
+        self.mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+        self.mav.robust_parsing = True
+        self.counters = LinkCounters()
+        self._last_seq: dict[tuple[int, int], int] = {}
+        self.signing = key is not None
+        if key is not None:
+            if len(key) != 32:
+                raise ValueError("a MAVLink 2 signing key has 32 bytes")
+            s = self.mav.signing
+            s.secret_key = key
+            s.link_id = link_id
+            s.sign_outgoing = True
+            s.timestamp = int((time.time() - _SIGNING_EPOCH) * 1e5)
+            # Let unsigned / badly signed packets through the parser: the caller decides.
+            s.allow_unsigned_callback = lambda _mav, _msgid: True
+
+    @property
+    def sysid(self) -> int:
+        return int(self.mav.srcSystem)
+
+    @property
+    def compid(self) -> int:
+        return int(self.mav.srcComponent)
+
+    def pack(self, msg: Any) -> bytes:
+        """Serialise ``msg`` with our identity and the next sequence number."""
+        buf: bytes = msg.pack(self.mav)
+        self.mav.seq = (self.mav.seq + 1) % 256
+        self.counters.tx_packets += 1
+        self.counters.tx_bytes += len(buf)
+        return buf
+
+    def feed(self, data: bytes) -> list[Any]:
+        """Parse received bytes; return the valid messages, count and drop the rest."""
+        c = self.counters
+        c.rx_bytes += len(data)
+        try:
+            msgs = self.mav.parse_buffer(data) or []
+        except Exception:  # pymavlink raises for a few malformed inputs even when robust
+            c.rx_malformed += 1
+            self.mav.buf = bytearray()
+            self.mav.buf_index = 0
+            self.mav.expected_length = mavlink.HEADER_LEN_V1 + 2
+            return []
+        out = []
+        for m in msgs:
+            if m.get_type() == "BAD_DATA":
+                c.rx_malformed += 1
+                continue
+            c.rx_packets += 1
+            key = (m.get_srcSystem(), m.get_srcComponent())
+            seq = m.get_seq()
+            last = self._last_seq.get(key)
+            if last is not None:
+                gap = (seq - last - 1) % 256
+                if gap < 128:  # larger "gaps" are duplicates or reordering, not loss
+                    c.rx_lost += gap
+            self._last_seq[key] = seq
+            out.append(m)
+        return out
+
+    def forget_peer(self, sysid: int, compid: int) -> None:
+        """Reset sequence tracking for a peer (it rebooted)."""
+        self._last_seq.pop((sysid, compid), None)
+
+
+MessageHandler = Callable[[Any], None]
