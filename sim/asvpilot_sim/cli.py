@@ -59,6 +59,57 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--control-rate", type=float, default=None, help="override control rate [Hz]")
     run.add_argument("--physics-rate", type=float, default=None, help="override physics rate [Hz]")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    sitl = sub.add_parser(
+        "sitl",
+        help="run the Cybership II as a MAVLink vehicle (software in the loop)",
+        description="Run the Cybership II plant as a MAVLink 2 vehicle (ArduPilot Rover "
+        "identity, surface boat) until SIGINT/SIGTERM. Exit 0 on a signal, 2 on a bad file, "
+        "URL or busy port.",
+    )
+    sitl.add_argument(
+        "--config",
+        default=None,
+        metavar="FILE",
+        help="plant or scenario YAML (default: Skjetne 2004 plant, realistic limits)",
+    )
+    sitl.add_argument(
+        "--out",
+        action="append",
+        default=None,
+        metavar="URL",
+        help="link, mavutil style (udpout:H:P, udpin:H:P, tcp:H:P, tcpin:H:P); "
+        "repeatable; default udpout:127.0.0.1:14550",
+    )
+    sitl.add_argument(
+        "--lockstep",
+        action="store_true",
+        help="advance one control period per setpoint (deterministic, fast)",
+    )
+    sitl.add_argument("--sysid", type=int, default=None, help="MAVLink system id (default 1)")
+    sitl.add_argument(
+        "--signing-key",
+        default=None,
+        metavar="FILE",
+        help="MAVLink 2 signing key file (32 bytes or 64 hex digits)",
+    )
+    sitl.add_argument(
+        "--allow-unsigned",
+        action="store_true",
+        default=None,
+        help="with signing on, still accept unsigned packets (bench use)",
+    )
+    sitl.add_argument(
+        "--duration", type=float, default=None, help="stop after this much simulated time [s]"
+    )
+    sitl.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="set a vehicle parameter at start (e.g. RC_OVERRIDE_TIME=0.5)",
+    )
+    sitl.add_argument("--quiet", action="store_true", help="no log lines")
     return p
 
 
@@ -175,6 +226,34 @@ def cmd_run(args: argparse.Namespace, console: Console) -> int:
     return EXIT_DIVERGED if any(log.diverged for log in logs) else EXIT_OK
 
 
+def cmd_sitl(args: argparse.Namespace) -> int:
+    import asyncio
+
+    from asvpilot_sim.sitl.runner import SitlOptions, run_sitl
+
+    params = []
+    for item in args.param:
+        name, sep, value = item.partition("=")
+        try:
+            params.append((name.strip(), float(value)))
+        except ValueError:
+            raise ConfigError("command line", f"--param {item}", "NAME=NUMBER") from None
+        if not sep:
+            raise ConfigError("command line", f"--param {item}", "NAME=NUMBER")
+    opts = SitlOptions(
+        config=args.config,
+        outs=tuple(args.out or ("udpout:127.0.0.1:14550",)),
+        lockstep=args.lockstep,
+        sysid=args.sysid,
+        signing_key=args.signing_key,
+        allow_unsigned=args.allow_unsigned,
+        duration=args.duration,
+        params=tuple(params),
+        quiet=args.quiet,
+    )
+    return asyncio.run(run_sitl(opts))
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     console = Console()
@@ -182,6 +261,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "run":
             return cmd_run(args, console)
+        if args.command == "sitl":
+            return cmd_sitl(args)
     except ConfigError as exc:
         err.print(f"[red]error:[/red] {escape(str(exc))}", highlight=False)
         return EXIT_USAGE

@@ -33,6 +33,7 @@ from asvpilot_sim.disturbance import (
     build_disturbance,
 )
 from asvpilot_sim.plant import Cybership2, DivergenceError
+from asvpilot_sim.sitl.config import SitlConfig
 
 __all__ = [
     "COLUMNS",
@@ -168,6 +169,9 @@ class ScenarioConfig:
     controllers: tuple[ControllerConfig, ...] = param(doc="controllers to run, one run each")
     sanity: SanityConfig = param(default_factory=SanityConfig, doc="divergence detection")
     metrics: MetricsConfig = param(default_factory=MetricsConfig, doc="summary figures")
+    sitl: SitlConfig = param(
+        default_factory=SitlConfig, doc="MAVLink vehicle behaviour (asvpilot-sim sitl only)"
+    )
 
     def __post_init__(self) -> None:
         if not self.controllers:

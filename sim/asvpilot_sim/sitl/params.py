@@ -1,0 +1,129 @@
+"""The SITL's parameters, served over the MAVLink parameter protocol.
+
+Names follow ArduPilot where ArduPilot has the setting (SYSID_MYGCS, RC_OVERRIDE_TIME,
+RCMAP_*, FS_*); the ``ASV_`` ones are ours. Values are float32 on the wire. A PARAM_SET that
+is out of range, not an integer where one is needed, or read-only is refused: the vehicle
+answers with the unchanged value (ArduPilot's behaviour) and counts the rejection.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from dataclasses import dataclass
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from asvpilot_sim.sitl.config import SitlConfig
+
+__all__ = ["ParamSpec", "ParamTable"]
+
+
+@dataclass(frozen=True, slots=True)
+class ParamSpec:
+    """One parameter: name (<= 16 chars), range, integer or not, read-only or not."""
+
+    name: str
+    lo: float
+    hi: float
+    integer: bool = False
+    read_only: bool = False
+    doc: str = ""
+
+
+SPECS = (
+    ParamSpec("SYSID_THISMAV", 1, 255, True, True, "our system id (set on the command line)"),
+    ParamSpec("SYSID_MYGCS", 1, 255, True, doc="only this sysid may send setpoints"),
+    ParamSpec("RC_OVERRIDE_TIME", 0.05, 120.0, doc="setpoint timeout [s] -> zero force"),
+    ParamSpec("RCMAP_THROTTLE", 1, 18, True, doc="RC channel of surge"),
+    ParamSpec("RCMAP_ROLL", 1, 18, True, doc="RC channel of yaw moment (steering)"),
+    ParamSpec("RCMAP_YAW", 1, 18, True, doc="RC channel of sway (lateral)"),
+    ParamSpec("ASV_FMAX_X", 0.01, 1e4, doc="surge force at command 1 [N]"),
+    ParamSpec("ASV_FMAX_Y", 0.01, 1e4, doc="sway force at command 1 [N]"),
+    ParamSpec("ASV_FMAX_N", 0.01, 1e4, doc="yaw moment at command 1 [N m]"),
+    ParamSpec("ASV_ACT_SURGE", 0, 7, True, doc="SET_ACTUATOR_CONTROL_TARGET slot of surge"),
+    ParamSpec("ASV_ACT_SWAY", 0, 7, True, doc="SET_ACTUATOR_CONTROL_TARGET slot of sway"),
+    ParamSpec("ASV_ACT_YAW", 0, 7, True, doc="SET_ACTUATOR_CONTROL_TARGET slot of yaw"),
+    ParamSpec("FS_ACTION", 0, 1, True, doc="setpoint timeout: 0 zero force, 1 also HOLD"),
+    ParamSpec("FS_GCS_ENABLE", 0, 1, True, doc="1: failsafe on GCS heartbeat loss"),
+    ParamSpec("FS_GCS_TIMEOUT", 0.5, 120.0, doc="GCS heartbeat timeout [s]"),
+)
+
+
+def _f32(x: float) -> float:
+    return float(struct.unpack("<f", struct.pack("<f", x))[0])
+
+
+class ParamTable:
+    """Ordered parameter values with validation."""
+
+    def __init__(self, cfg: SitlConfig, force_max: tuple[float, float, float]) -> None:
+        self.specs = {s.name: s for s in SPECS}
+        self.order = [s.name for s in SPECS]
+        self.values: dict[str, float] = {
+            "SYSID_THISMAV": cfg.sysid,
+            "SYSID_MYGCS": cfg.gcs_sysid,
+            "RC_OVERRIDE_TIME": cfg.override_timeout_s,
+            "RCMAP_THROTTLE": cfg.rc_channels.surge,
+            "RCMAP_ROLL": cfg.rc_channels.yaw,
+            "RCMAP_YAW": cfg.rc_channels.sway,
+            "ASV_FMAX_X": force_max[0],
+            "ASV_FMAX_Y": force_max[1],
+            "ASV_FMAX_N": force_max[2],
+            "ASV_ACT_SURGE": cfg.actuator_slots.surge,
+            "ASV_ACT_SWAY": cfg.actuator_slots.sway,
+            "ASV_ACT_YAW": cfg.actuator_slots.yaw,
+            "FS_ACTION": 1 if cfg.failsafe_hold else 0,
+            "FS_GCS_ENABLE": 1 if cfg.gcs_failsafe else 0,
+            "FS_GCS_TIMEOUT": cfg.gcs_timeout_s,
+        }
+        self.values = {k: float(v) for k, v in self.values.items()}
+
+    def __getitem__(self, name: str) -> float:
+        return self.values[name]
+
+    def __len__(self) -> int:
+        return len(self.order)
+
+    def set(self, name: str, value: float) -> str | None:
+        """Set a value; return None on success or the reason it was refused."""
+        spec = self.specs.get(name)
+        if spec is None:
+            return f"unknown parameter {name!r}"
+        if spec.read_only:
+            return f"{name} is read-only"
+        if not math.isfinite(value):
+            return f"{name}: value is not finite"
+        if spec.integer:
+            if abs(value - round(value)) > 1e-6:
+                return f"{name}: needs an integer, got {value:g}"
+            value = float(round(value))
+        if not spec.lo <= value <= spec.hi:
+            return f"{name}: {value:g} outside [{spec.lo:g}, {spec.hi:g}]"
+        if name.startswith("RCMAP_"):
+            others = {
+                self.values[n] for n in ("RCMAP_THROTTLE", "RCMAP_ROLL", "RCMAP_YAW") if n != name
+            }
+            if value in others:
+                return f"{name}: channel {value:g} already carries another axis"
+        if name.startswith("ASV_ACT_"):
+            others = {
+                self.values[n]
+                for n in ("ASV_ACT_SURGE", "ASV_ACT_SWAY", "ASV_ACT_YAW")
+                if n != name
+            }
+            if value in others:
+                return f"{name}: slot {value:g} already carries another axis"
+        self.values[name] = value
+        return None
+
+    def value_message(self, name: str) -> mavlink.MAVLink_param_value_message:
+        spec = self.specs[name]
+        ptype = mavlink.MAV_PARAM_TYPE_INT32 if spec.integer else mavlink.MAV_PARAM_TYPE_REAL32
+        return mavlink.MAVLink_param_value_message(
+            name.encode("ascii"),
+            _f32(self.values[name]),
+            ptype,
+            len(self.order),
+            self.order.index(name),
+        )

@@ -1,0 +1,249 @@
+"""``asvpilot-sim sitl``: links, clocks and signals around :class:`SitlVehicle`.
+
+Real-time mode
+    Every ~2 ms the plant is advanced by the wall time that passed (RK4 at the physics rate
+    inside), then due streams are sent. Sim time follows the wall clock (it lags by at most
+    a bounded catch-up after a stall).
+Lockstep mode
+    Step k: publish LOCAL_POSITION_NED and ATTITUDE for sim time t_k, wait until a setpoint
+    message arrives from SYSID_MYGCS (or ``lockstep_timeout_s`` passes, counted), then advance
+    the plant exactly one control period (1 / ``control_rate_hz``) with the resulting force.
+    The run is deterministic and as fast as the two processes exchange packets. Low-rate
+    streams and the failsafe timers run on sim time; HEARTBEAT stays at 1 Hz wall time.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import math
+import signal
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+
+from asvpilot.config import ConfigError
+from asvpilot.link.codec import MavCodec, load_signing_key
+from asvpilot.link.transport import LinkError, Transport, open_transport
+from asvpilot.link.url import LinkUrlError, parse_link_url
+from asvpilot_sim.plant import DivergenceError
+from asvpilot_sim.scenario import ScenarioConfig, build_plant
+from asvpilot_sim.sitl.config import load_sitl_file
+from asvpilot_sim.sitl.vehicle import COMPID, SitlLink, SitlVehicle
+
+__all__ = ["SitlOptions", "run_sitl"]
+
+FRAME_S = 0.002
+MAX_CATCH_UP_S = 0.1
+
+
+@dataclass(frozen=True)
+class SitlOptions:
+    """Command-line options of ``asvpilot-sim sitl``."""
+
+    config: str | None = None
+    outs: tuple[str, ...] = ("udpout:127.0.0.1:14550",)
+    lockstep: bool = False
+    sysid: int | None = None
+    signing_key: str | None = None
+    allow_unsigned: bool | None = None
+    duration: float | None = None
+    params: tuple[tuple[str, float], ...] = ()
+    quiet: bool = False
+
+
+def _log(quiet: bool) -> Callable[[str], None]:
+    def log(text: str) -> None:
+        if not quiet:
+            print(text, flush=True)
+
+    return log
+
+
+class SimClock:
+    """Simulation time [s] shared by the clock loop and the receive callbacks."""
+
+    def __init__(self) -> None:
+        self.t = 0.0
+
+
+def prepare(
+    opts: SitlOptions,
+) -> tuple[ScenarioConfig, SitlVehicle, list[Transport], SimClock]:
+    """Load configuration and build the vehicle and its (not yet started) transports.
+
+    Raises ConfigError / LinkUrlError / SigningKeyError (ValueError) with a clear message.
+    """
+    cfg = load_sitl_file(opts.config)
+    sitl = cfg.sitl
+    if opts.sysid is not None:
+        if not 0 < opts.sysid < 256:
+            raise ConfigError("command line", "--sysid", "an integer 1-255", opts.sysid)
+        sitl = replace(sitl, sysid=opts.sysid)
+    if opts.signing_key is not None:
+        sitl = replace(sitl, signing_key_file=opts.signing_key)
+    if opts.allow_unsigned is not None:
+        sitl = replace(sitl, allow_unsigned=opts.allow_unsigned)
+    key = load_signing_key(sitl.signing_key_file) if sitl.signing_key_file else None
+    sat = cfg.saturation
+    force_max = sitl.force_max
+    if force_max is None:
+        hi = sat.tau_max
+        if not all(math.isfinite(x) for x in hi):
+            raise ConfigError(
+                str(opts.config),
+                "sitl.force_max",
+                "per-axis maxima (needed when actuator_limits are unlimited)",
+            )
+        force_max = (hi[0], hi[1], hi[2])
+    urls = [parse_link_url(u) for u in opts.outs]
+    vehicle = SitlVehicle(
+        build_plant(cfg),
+        sitl,
+        force_max,
+        sign_required=key is not None and not sitl.allow_unsigned,
+        log=_log(opts.quiet),
+    )
+    for name, value in opts.params:
+        why = vehicle.params.set(name, value)
+        if why is not None:
+            raise ConfigError("command line", f"--param {name}", why)
+    clock = SimClock()
+    transports: list[Transport] = []
+    for i, url in enumerate(urls):
+        link = SitlLink(
+            str(url),
+            MavCodec(sysid=sitl.sysid, compid=COMPID, key=key, link_id=i),
+            lambda _data: False,
+        )
+
+        def on_data(data: bytes, link: SitlLink = link) -> None:
+            for msg in link.codec.feed(data):
+                vehicle.on_message(link, msg, clock.t)
+
+        tr = open_transport(url, on_data)
+        link.send_bytes = tr.send
+        vehicle.add_link(link)
+        transports.append(tr)
+    return replace(cfg, sitl=sitl), vehicle, transports, clock
+
+
+async def run_sitl(opts: SitlOptions) -> int:
+    """Run the SITL until SIGINT / SIGTERM (or ``duration`` of sim time). Returns an exit code."""
+    try:
+        cfg, vehicle, transports, clock = prepare(opts)
+    except (ConfigError, LinkUrlError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    log = _log(opts.quiet)
+    started: list[Transport] = []
+    try:
+        for tr in transports:
+            await tr.start()
+            started.append(tr)
+    except LinkError as exc:
+        for tr in started:
+            await tr.close()
+        print(f"error: {exc.strerror}", file=sys.stderr)
+        return 2
+    stop = asyncio.Event()
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        loop.add_signal_handler(sig, stop.set)
+    mode = f"lockstep at {cfg.control_rate_hz:g} Hz" if opts.lockstep else "real time"
+    log(
+        f"sitl: {cfg.name}: sysid {vehicle.sysid}, links "
+        f"{', '.join(link.name for link in vehicle.links)}, {mode}"
+        f"{', signing on' if vehicle.sign_required else ''}"
+    )
+    try:
+        if opts.lockstep:
+            await _lockstep(cfg, vehicle, clock, stop, opts.duration, log)
+        else:
+            await _realtime(cfg, vehicle, clock, stop, opts.duration, log)
+    finally:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            loop.remove_signal_handler(sig)
+        log(vehicle.log_line(clock.t))
+        for tr in started:
+            await tr.close()
+    return 0
+
+
+def _advance(cfg: ScenarioConfig, vehicle: SitlVehicle, dt: float) -> None:
+    try:
+        vehicle.plant.advance(vehicle.tau(), dt)
+    except DivergenceError as exc:
+        vehicle.statustext(f"Plant diverged, reset: {exc.reason}"[:50])
+        vehicle._arm(False, "plant diverged")
+        vehicle.plant.reset(cfg.initial.eta, cfg.initial.nu, vehicle.plant.t)
+
+
+async def _realtime(
+    cfg: ScenarioConfig,
+    vehicle: SitlVehicle,
+    sim: SimClock,
+    stop: asyncio.Event,
+    duration: float | None,
+    log: Callable[[str], None],
+) -> None:
+    loop = asyncio.get_running_loop()
+    t0 = loop.time()
+    next_log = time.monotonic() + cfg.sitl.log_interval_s
+    while not stop.is_set():
+        with contextlib.suppress(TimeoutError):
+            await asyncio.wait_for(stop.wait(), FRAME_S)
+        now = loop.time() - t0
+        dt = min(now - sim.t, MAX_CATCH_UP_S)
+        if dt > 0:
+            _advance(cfg, vehicle, dt)
+            sim.t += dt
+        vehicle.tick(sim.t)
+        if time.monotonic() >= next_log:
+            next_log += cfg.sitl.log_interval_s
+            log(vehicle.log_line(sim.t))
+        if duration is not None and sim.t >= duration:
+            break
+
+
+async def _lockstep(
+    cfg: ScenarioConfig,
+    vehicle: SitlVehicle,
+    sim: SimClock,
+    stop: asyncio.Event,
+    duration: float | None,
+    log: Callable[[str], None],
+) -> None:
+    step = 1.0 / cfg.control_rate_hz
+    got = asyncio.Event()
+    vehicle.setpoint_event = got.set
+    next_log = time.monotonic() + cfg.sitl.log_interval_s
+    k = 0
+    timeout = cfg.sitl.lockstep_timeout_s
+    while not stop.is_set():
+        t = k * step
+        sim.t = t
+        got.clear()
+        lp, att = vehicle.state_messages(t)
+        vehicle.broadcast(lp)
+        vehicle.broadcast(att)
+        vehicle.tick(t, skip_state=True)
+        if duration is not None and t >= duration - 1e-9:
+            break
+        waiter = asyncio.ensure_future(got.wait())
+        stopper = asyncio.ensure_future(stop.wait())
+        done, pending = await asyncio.wait(
+            {waiter, stopper}, timeout=timeout, return_when=asyncio.FIRST_COMPLETED
+        )
+        for f in pending:
+            f.cancel()
+        if stop.is_set():
+            break
+        if waiter not in done:
+            vehicle.counters.lockstep_timeouts += 1
+        _advance(cfg, vehicle, step)
+        k += 1
+        if time.monotonic() >= next_log:
+            next_log += cfg.sitl.log_interval_s
+            log(vehicle.log_line(t))

@@ -1,0 +1,692 @@
+"""What the simulated vehicle does on MAVLink: identity, streams, commands, parameters,
+setpoint inputs and failsafes. Synchronous: :class:`SitlVehicle` is driven by the runner with
+received messages and clock ticks and hands outgoing messages to its links.
+
+Behaviour (ArduPilot Rover where it has one):
+
+- HEARTBEAT 1 Hz (wall clock), MAV_TYPE_SURFACE_BOAT, MAV_AUTOPILOT_ARDUPILOTMEGA, Rover
+  custom modes MANUAL (0) and HOLD (4), armed bit in base_mode, system_status STANDBY /
+  ACTIVE.
+- Streams per link at configurable rates: LOCAL_POSITION_NED, ATTITUDE, SYS_STATUS,
+  SYSTEM_TIME, GLOBAL_POSITION_INT, HOME_POSITION. SET_MESSAGE_INTERVAL, REQUEST_DATA_STREAM
+  and REQUEST_MESSAGE are honoured; AUTOPILOT_VERSION carries the MAVLink 2 capability bit.
+- COMMAND_ACK for every COMMAND_LONG / COMMAND_INT addressed to us; MAV_RESULT_UNSUPPORTED
+  for commands we do not implement. TIMESYNC answered. FILE_TRANSFER_PROTOCOL gets a NAK so
+  that MAVProxy falls back to the parameter protocol at once.
+- Setpoints: RC_CHANNELS_OVERRIDE (MANUAL mode, armed, from SYSID_MYGCS only), MANUAL_CONTROL
+  (x surge, y sway, r yaw; armed, from SYSID_MYGCS) and SET_ACTUATOR_CONTROL_TARGET (group 0,
+  configured slots; armed, from SYSID_MYGCS). Normalised commands times ASV_FMAX_*;
+  the plant then applies its actuator limits.
+- Failsafe: no setpoint for RC_OVERRIDE_TIME while armed -> zero force, a STATUSTEXT, a
+  counter (and HOLD with FS_ACTION = 1); optional GCS-heartbeat failsafe; disarm -> zero force.
+- Signing: with a key, unsigned or badly signed packets are rejected (counted) unless
+  allow_unsigned is set.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from asvpilot.link.codec import LinkCounters, MavCodec
+from asvpilot.link.setpoint import (
+    MANUAL_INVALID,
+    RC_IGNORE,
+    RC_RELEASE,
+    denormalise,
+    norm_from_pwm,
+)
+from asvpilot_sim.plant import Cybership2
+from asvpilot_sim.sitl.config import SitlConfig
+from asvpilot_sim.sitl.params import ParamTable
+
+__all__ = ["MODE_HOLD", "MODE_MANUAL", "SitlLink", "SitlVehicle"]
+
+Vec3 = tuple[float, float, float]
+
+MODE_MANUAL = 0
+MODE_HOLD = 4
+MODE_GUIDED = 15
+MODE_NAMES = {MODE_MANUAL: "MANUAL", MODE_HOLD: "HOLD", MODE_GUIDED: "GUIDED"}
+
+COMPID = mavlink.MAV_COMP_ID_AUTOPILOT1
+EARTH_RADIUS_M = 6378137.0
+
+# Stream ids we serve, and which REQUEST_DATA_STREAM groups they belong to.
+STREAMED = {
+    mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: "local_position_ned",
+    mavlink.MAVLINK_MSG_ID_ATTITUDE: "attitude",
+    mavlink.MAVLINK_MSG_ID_SYS_STATUS: "sys_status",
+    mavlink.MAVLINK_MSG_ID_SYSTEM_TIME: "system_time",
+    mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: "global_position_int",
+    mavlink.MAVLINK_MSG_ID_HOME_POSITION: "home_position",
+}
+DATA_STREAM_GROUPS = {
+    mavlink.MAV_DATA_STREAM_EXTENDED_STATUS: (mavlink.MAVLINK_MSG_ID_SYS_STATUS,),
+    mavlink.MAV_DATA_STREAM_POSITION: (
+        mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+        mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+    ),
+    mavlink.MAV_DATA_STREAM_EXTRA1: (mavlink.MAVLINK_MSG_ID_ATTITUDE,),
+    mavlink.MAV_DATA_STREAM_EXTRA3: (mavlink.MAVLINK_MSG_ID_SYSTEM_TIME,),
+}
+SETPOINT_IDS = {
+    mavlink.MAVLINK_MSG_ID_RC_CHANNELS_OVERRIDE,
+    mavlink.MAVLINK_MSG_ID_MANUAL_CONTROL,
+    mavlink.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET,
+}
+# MAVLink FTP opcodes / errors used for the fast NAK
+FTP_NAK = 129
+FTP_ERR_UNKNOWN_COMMAND = 7
+
+
+@dataclass
+class SitlLink:
+    """One connection of the vehicle: its codec and its own stream schedule."""
+
+    name: str
+    codec: MavCodec
+    send_bytes: Callable[[bytes], bool]
+    intervals: dict[int, float] = field(default_factory=dict)
+    """Stream interval per message id [s]; absent or <= 0 = off."""
+    due: dict[int, float] = field(default_factory=dict)
+
+    def send(self, msg: Any) -> None:
+        data = self.codec.pack(msg)
+        if not self.send_bytes(data):
+            self.codec.counters.tx_dropped += 1
+
+
+@dataclass
+class VehicleCounters:
+    """Vehicle-level counters (the links count bytes, packets, malformed and loss)."""
+
+    setpoints: int = 0
+    failsafes: int = 0
+    lockstep_timeouts: int = 0
+    rejected: dict[str, int] = field(default_factory=dict)
+
+    def reject(self, reason: str) -> None:
+        self.rejected[reason] = self.rejected.get(reason, 0) + 1
+
+
+class SitlVehicle:
+    """The MAVLink behaviour around a :class:`Cybership2` plant.
+
+    Parameters
+    ----------
+    plant : Cybership2
+        The simulated hull (its actuator limits apply to what the setpoints ask).
+    cfg : SitlConfig
+        Vehicle behaviour.
+    force_max : (3,)
+        Force at normalised command 1, per axis (initial ASV_FMAX_*).
+    sign_required : bool
+        Signing is on and unsigned packets are to be rejected.
+    log : callable
+        Where human-readable events go (failsafe, arming, mode changes).
+    """
+
+    def __init__(
+        self,
+        plant: Cybership2,
+        cfg: SitlConfig,
+        force_max: Vec3,
+        *,
+        sign_required: bool = False,
+        log: Callable[[str], None] = print,
+    ) -> None:
+        self.plant = plant
+        self.cfg = cfg
+        self.sysid = cfg.sysid
+        self.params = ParamTable(cfg, force_max)
+        self.links: list[SitlLink] = []
+        self.sign_required = sign_required
+        self.log = log
+        self.armed = False
+        self.mode = MODE_MANUAL
+        self.u: list[float] = [0.0, 0.0, 0.0]
+        """Last accepted normalised setpoint (surge, sway, yaw)."""
+        self.last_setpoint_t: float | None = None
+        self.in_failsafe = False
+        self.failsafe_reason = ""
+        self.last_gcs_heartbeat_wall: float | None = None
+        self.counters = VehicleCounters()
+        self.boot_wall = time.monotonic()
+        self.next_heartbeat_wall = 0.0
+        self.setpoint_event: Callable[[], None] | None = None
+        """Called for every setpoint message from SYSID_MYGCS (the lockstep clock waits on it)."""
+
+    # ------------------------------------------------------------------ links and output
+    def add_link(self, link: SitlLink) -> None:
+        rates = self.cfg.streams
+        for msgid, attr in STREAMED.items():
+            hz = getattr(rates, attr)
+            if hz > 0:
+                link.intervals[msgid] = 1.0 / hz
+        self.links.append(link)
+
+    def broadcast(self, msg: Any) -> None:
+        for link in self.links:
+            link.send(msg)
+
+    def statustext(self, text: str, severity: int = mavlink.MAV_SEVERITY_INFO) -> None:
+        self.log(text)
+        self.broadcast(mavlink.MAVLink_statustext_message(severity, text[:50].encode()))
+
+    @property
+    def force_max(self) -> Vec3:
+        p = self.params
+        return (p["ASV_FMAX_X"], p["ASV_FMAX_Y"], p["ASV_FMAX_N"])
+
+    def tau(self) -> Vec3:
+        """The force and moment the vehicle asks of its actuators now [N, N, N m]."""
+        if not self.armed or self.in_failsafe:
+            return (0.0, 0.0, 0.0)
+        return denormalise((self.u[0], self.u[1], self.u[2]), self.force_max)
+
+    # ------------------------------------------------------------------ messages out
+    def heartbeat(self) -> Any:
+        base = (
+            mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+        )
+        if self.armed:
+            base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+        status = mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY
+        if self.in_failsafe and self.armed:
+            status = mavlink.MAV_STATE_CRITICAL
+        return mavlink.MAVLink_heartbeat_message(
+            mavlink.MAV_TYPE_SURFACE_BOAT,
+            mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
+            base,
+            self.mode,
+            status,
+            3,
+        )
+
+    def _boot_ms(self, t: float) -> int:
+        return round(t * 1000.0) & 0xFFFFFFFF
+
+    def state_messages(self, t: float) -> tuple[Any, Any]:
+        """LOCAL_POSITION_NED and ATTITUDE for sim time ``t``."""
+        p = self.plant
+        c, s = math.cos(p.psi), math.sin(p.psi)
+        vn = c * p.u - s * p.v
+        ve = s * p.u + c * p.v
+        ms = self._boot_ms(t)
+        return (
+            mavlink.MAVLink_local_position_ned_message(ms, p.x, p.y, 0.0, vn, ve, 0.0),
+            mavlink.MAVLink_attitude_message(ms, 0.0, 0.0, p.psi, 0.0, 0.0, p.r),
+        )
+
+    def _global_position(self, t: float) -> Any:
+        p = self.plant
+        o = self.cfg.origin
+        lat = o.lat_deg + math.degrees(p.x / EARTH_RADIUS_M)
+        lon = o.lon_deg + math.degrees(p.y / (EARTH_RADIUS_M * math.cos(math.radians(o.lat_deg))))
+        c, s = math.cos(p.psi), math.sin(p.psi)
+        vn = c * p.u - s * p.v
+        ve = s * p.u + c * p.v
+        hdg = round(math.degrees(p.psi) * 100.0) % 36000
+        return mavlink.MAVLink_global_position_int_message(
+            self._boot_ms(t),
+            round(lat * 1e7),
+            round(lon * 1e7),
+            round(o.alt_m * 1000),
+            0,
+            round(vn * 100),
+            round(ve * 100),
+            0,
+            hdg,
+        )
+
+    def _home(self) -> Any:
+        o = self.cfg.origin
+        return mavlink.MAVLink_home_position_message(
+            round(o.lat_deg * 1e7),
+            round(o.lon_deg * 1e7),
+            round(o.alt_m * 1000),
+            0.0,
+            0.0,
+            0.0,
+            [1.0, 0.0, 0.0, 0.0],
+            0.0,
+            0.0,
+            0.0,
+        )
+
+    def _sys_status(self) -> Any:
+        sensors = (
+            mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
+            | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG
+            | mavlink.MAV_SYS_STATUS_SENSOR_GPS
+        )
+        drops = sum(link.codec.counters.rx_malformed for link in self.links)
+        return mavlink.MAVLink_sys_status_message(
+            sensors,
+            sensors,
+            sensors,
+            50,
+            12600,
+            -1,
+            -1,
+            drops & 0xFFFF,
+            min(drops, 10000),
+            0,
+            0,
+            0,
+            0,
+        )
+
+    def _system_time(self, t: float) -> Any:
+        return mavlink.MAVLink_system_time_message(int(time.time() * 1e6), self._boot_ms(t))
+
+    def _autopilot_version(self) -> Any:
+        caps = (
+            mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+            | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+            | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ACTUATOR_TARGET
+            | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+        )
+        return mavlink.MAVLink_autopilot_version_message(
+            caps,
+            (4 << 24) | (5 << 16) | (0 << 8) | 255,
+            0,
+            0,
+            0,
+            [0] * 8,
+            [0] * 8,
+            [0] * 8,
+            0,
+            0,
+            0x20250001,
+            [0] * 18,
+        )
+
+    def message_for(self, msgid: int, t: float) -> Any | None:
+        """Build one message by id (for streams and REQUEST_MESSAGE)."""
+        if msgid == mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
+            return self.state_messages(t)[0]
+        if msgid == mavlink.MAVLINK_MSG_ID_ATTITUDE:
+            return self.state_messages(t)[1]
+        if msgid == mavlink.MAVLINK_MSG_ID_SYS_STATUS:
+            return self._sys_status()
+        if msgid == mavlink.MAVLINK_MSG_ID_SYSTEM_TIME:
+            return self._system_time(t)
+        if msgid == mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
+            return self._global_position(t)
+        if msgid == mavlink.MAVLINK_MSG_ID_HOME_POSITION:
+            return self._home()
+        if msgid == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            return self._autopilot_version()
+        if msgid == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
+            return self.heartbeat()
+        return None
+
+    # ------------------------------------------------------------------ clock
+    def tick(self, t: float, *, streams: bool = True, skip_state: bool = False) -> None:
+        """Send what is due at sim time ``t`` and run the failsafe checks.
+
+        ``skip_state``: LOCAL_POSITION_NED and ATTITUDE are sent by the lockstep clock itself.
+        """
+        wall = time.monotonic()
+        if wall >= self.next_heartbeat_wall:
+            self.next_heartbeat_wall = wall + 1.0
+            self.broadcast(self.heartbeat())
+        if streams:
+            state_ids = (mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, mavlink.MAVLINK_MSG_ID_ATTITUDE)
+            for link in self.links:
+                for msgid, interval in link.intervals.items():
+                    if interval <= 0 or (skip_state and msgid in state_ids):
+                        continue
+                    due = link.due.get(msgid, 0.0)
+                    if t + 1e-9 >= due:
+                        # next due on the interval grid, without bursts after a stall
+                        link.due[msgid] = max(due + interval, t + 0.5 * interval)
+                        m = self.message_for(msgid, t)
+                        if m is not None:
+                            link.send(m)
+        self._check_failsafe(t, wall)
+
+    def _check_failsafe(self, t: float, wall: float) -> None:
+        if not self.armed:
+            return
+        reason = ""
+        timeout = self.params["RC_OVERRIDE_TIME"]
+        if self.last_setpoint_t is None or t - self.last_setpoint_t > timeout:
+            reason = f"no setpoint for {timeout:g} s"
+        if (
+            not reason
+            and self.params["FS_GCS_ENABLE"] >= 1
+            and (
+                self.last_gcs_heartbeat_wall is None
+                or wall - self.last_gcs_heartbeat_wall > self.params["FS_GCS_TIMEOUT"]
+            )
+        ):
+            reason = "GCS heartbeat lost"
+        if reason and not self.in_failsafe:
+            self.in_failsafe = True
+            self.failsafe_reason = reason
+            self.counters.failsafes += 1
+            self.statustext(f"Failsafe: {reason}: zero force", mavlink.MAV_SEVERITY_WARNING)
+            if self.params["FS_ACTION"] >= 1:
+                self._set_mode(MODE_HOLD, "failsafe")
+        elif not reason and self.in_failsafe:
+            self.in_failsafe = False
+            self.statustext(f"Failsafe cleared ({self.failsafe_reason})")
+            self.failsafe_reason = ""
+
+    # ------------------------------------------------------------------ input
+    def on_message(self, link: SitlLink, msg: Any, t: float) -> None:
+        """Handle one received message at sim time ``t``."""
+        mid = msg.get_msgId()
+        if self.sign_required and not msg.get_signed():
+            if mid != mavlink.MAVLINK_MSG_ID_RADIO_STATUS:
+                self.counters.reject("unsigned or bad signature")
+                return
+        src = msg.get_srcSystem()
+        if (
+            mid in SETPOINT_IDS
+            and src == self.params["SYSID_MYGCS"]
+            and self.setpoint_event is not None
+        ):
+            self.setpoint_event()  # the lockstep clock steps on every setpoint message
+        handler = self._handlers.get(mid)
+        if handler is not None:
+            handler(self, link, msg, t)
+        elif mid == mavlink.MAVLINK_MSG_ID_HEARTBEAT and src == self.params["SYSID_MYGCS"]:
+            self.last_gcs_heartbeat_wall = time.monotonic()
+
+    def _for_us(self, msg: Any) -> bool:
+        ts = getattr(msg, "target_system", 0)
+        tc = getattr(msg, "target_component", 0)
+        return ts in (0, self.sysid) and tc in (0, COMPID)
+
+    def _setpoint_allowed(self, msg: Any, kind: str, *, manual_only: bool) -> bool:
+        if msg.target_system != self.sysid:
+            self.counters.reject(f"{kind}: target_system {msg.target_system}")
+            return False
+        if msg.get_srcSystem() != self.params["SYSID_MYGCS"]:
+            self.counters.reject(f"{kind}: sysid {msg.get_srcSystem()} is not SYSID_MYGCS")
+            return False
+        if not self.armed:
+            self.counters.reject(f"{kind}: disarmed")
+            return False
+        if manual_only and self.mode != MODE_MANUAL:
+            self.counters.reject(f"{kind}: not in MANUAL")
+            return False
+        return True
+
+    def _accept_setpoint(self, u: list[float], t: float) -> None:
+        self.u = u
+        self.last_setpoint_t = t
+        self.counters.setpoints += 1
+        if self.in_failsafe and self.failsafe_reason.startswith("no setpoint"):
+            self._check_failsafe(t, time.monotonic())
+
+    def _rc_override(self, link: SitlLink, msg: Any, t: float) -> None:
+        if not self._setpoint_allowed(msg, "rc_override", manual_only=True):
+            return
+        p = self.params
+        u = list(self.u)
+        for axis, pname in enumerate(("RCMAP_THROTTLE", "RCMAP_YAW", "RCMAP_ROLL")):
+            ch = int(p[pname])
+            raw = getattr(msg, f"chan{ch}_raw")
+            if ch <= 8:  # MAVLink: UINT16_MAX ignores the channel, 0 releases it
+                if raw == RC_IGNORE:
+                    continue
+                release = raw == RC_RELEASE
+            else:  # chan9..18: 0 and UINT16_MAX ignore, UINT16_MAX - 1 releases
+                if raw in (0, RC_IGNORE):
+                    continue
+                release = raw == RC_IGNORE - 1
+            u[axis] = 0.0 if release else norm_from_pwm(raw)
+        self._accept_setpoint(u, t)
+
+    def _manual_control(self, link: SitlLink, msg: Any, t: float) -> None:
+        if msg.target != self.sysid:
+            self.counters.reject(f"manual_control: target {msg.target}")
+            return
+        if msg.get_srcSystem() != self.params["SYSID_MYGCS"]:
+            self.counters.reject(f"manual_control: sysid {msg.get_srcSystem()} is not SYSID_MYGCS")
+            return
+        if not self.armed:
+            self.counters.reject("manual_control: disarmed")
+            return
+        u = list(self.u)
+        for axis, raw in enumerate((msg.x, msg.y, msg.r)):
+            if raw != MANUAL_INVALID:
+                u[axis] = max(-1.0, min(1.0, raw / 1000.0))
+        self._accept_setpoint(u, t)
+
+    def _actuator_control(self, link: SitlLink, msg: Any, t: float) -> None:
+        if not self._setpoint_allowed(msg, "actuator_control", manual_only=False):
+            return
+        if msg.group_mlx != 0:
+            self.counters.reject(f"actuator_control: group {msg.group_mlx}")
+            return
+        p = self.params
+        slots = (int(p["ASV_ACT_SURGE"]), int(p["ASV_ACT_SWAY"]), int(p["ASV_ACT_YAW"]))
+        u = []
+        for s in slots:
+            x = float(msg.controls[s])
+            u.append(max(-1.0, min(1.0, x)) if math.isfinite(x) else 0.0)
+        self._accept_setpoint(u, t)
+
+    def _set_mode(self, mode: int, why: str) -> bool:
+        if mode not in MODE_NAMES:
+            return False
+        if mode != self.mode:
+            self.mode = mode
+            self.statustext(f"Mode {MODE_NAMES[mode]} ({why})")
+        return True
+
+    def _arm(self, arm: bool, why: str) -> None:
+        if arm != self.armed:
+            self.armed = arm
+            self.u = [0.0, 0.0, 0.0]
+            self.last_setpoint_t = None
+            self.in_failsafe = False
+            self.statustext(("Armed" if arm else "Disarmed") + f" ({why})")
+
+    def _command(self, link: SitlLink, msg: Any, t: float) -> None:
+        if not self._for_us(msg):
+            return
+        cmd = msg.command
+        p1, p2 = msg.param1, msg.param2
+        result = mavlink.MAV_RESULT_ACCEPTED
+        follow_up: list[Any] = []
+        if cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+            self._arm(p1 >= 0.5, f"command from {msg.get_srcSystem()}")
+        elif cmd == mavlink.MAV_CMD_DO_SET_MODE:
+            if not self._set_mode(int(p2), f"command from {msg.get_srcSystem()}"):
+                result = mavlink.MAV_RESULT_DENIED
+        elif cmd == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
+            msgid = int(p1)
+            if msgid not in STREAMED:
+                result = mavlink.MAV_RESULT_DENIED
+            else:
+                if p2 < 0:
+                    link.intervals[msgid] = 0.0
+                elif p2 == 0:
+                    hz = getattr(self.cfg.streams, STREAMED[msgid])
+                    link.intervals[msgid] = 1.0 / hz if hz > 0 else 0.0
+                else:
+                    link.intervals[msgid] = max(p2 * 1e-6, 0.001)
+                link.due[msgid] = t
+        elif cmd == mavlink.MAV_CMD_GET_MESSAGE_INTERVAL:
+            msgid = int(p1)
+            iv = link.intervals.get(msgid, 0.0)
+            follow_up.append(
+                mavlink.MAVLink_message_interval_message(msgid, int(iv * 1e6) if iv > 0 else -1)
+            )
+        elif cmd == mavlink.MAV_CMD_REQUEST_MESSAGE:
+            msgid = int(p1)
+            if msgid == mavlink.MAVLINK_MSG_ID_NAMED_VALUE_INT:
+                follow_up.extend(self._counter_messages(t))
+            else:
+                m = self.message_for(msgid, t)
+                if m is None:
+                    result = mavlink.MAV_RESULT_DENIED
+                else:
+                    follow_up.append(m)
+        elif cmd == mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            follow_up.append(self._autopilot_version())
+        else:
+            result = mavlink.MAV_RESULT_UNSUPPORTED
+        link.send(
+            mavlink.MAVLink_command_ack_message(
+                cmd, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()
+            )
+        )
+        for m in follow_up:
+            link.send(m)
+
+    def _set_mode_msg(self, link: SitlLink, msg: Any, t: float) -> None:
+        if msg.target_system == self.sysid:
+            self._set_mode(int(msg.custom_mode), f"SET_MODE from {msg.get_srcSystem()}")
+
+    def _request_data_stream(self, link: SitlLink, msg: Any, t: float) -> None:
+        if not self._for_us(msg):
+            return
+        ids: tuple[int, ...]
+        if msg.req_stream_id == mavlink.MAV_DATA_STREAM_ALL:
+            ids = tuple(i for g in DATA_STREAM_GROUPS.values() for i in g)
+        else:
+            ids = DATA_STREAM_GROUPS.get(msg.req_stream_id, ())
+        for msgid in ids:
+            on = msg.start_stop and msg.req_message_rate > 0
+            link.intervals[msgid] = 1.0 / msg.req_message_rate if on else 0.0
+            link.due[msgid] = t
+
+    def _param_request_list(self, link: SitlLink, msg: Any, t: float) -> None:
+        if self._for_us(msg):
+            for name in self.params.order:
+                link.send(self.params.value_message(name))
+
+    def _param_request_read(self, link: SitlLink, msg: Any, t: float) -> None:
+        if not self._for_us(msg):
+            return
+        name = (
+            msg.param_id.rstrip("\x00")
+            if isinstance(msg.param_id, str)
+            else msg.param_id.decode(errors="replace").rstrip("\x00")
+        )
+        if msg.param_index >= 0:
+            if msg.param_index < len(self.params):
+                link.send(self.params.value_message(self.params.order[msg.param_index]))
+        elif name in self.params.values:
+            link.send(self.params.value_message(name))
+
+    def _param_set(self, link: SitlLink, msg: Any, t: float) -> None:
+        if not self._for_us(msg):
+            return
+        name = (
+            msg.param_id.rstrip("\x00")
+            if isinstance(msg.param_id, str)
+            else msg.param_id.decode(errors="replace").rstrip("\x00")
+        )
+        if name not in self.params.values:
+            self.counters.reject(f"param_set: unknown {name!r}")
+            return
+        why = self.params.set(name, float(msg.param_value))
+        if why is not None:
+            self.counters.reject("param_set: refused")
+            self.statustext(f"Param refused: {why}"[:50], mavlink.MAV_SEVERITY_WARNING)
+        link.send(self.params.value_message(name))
+
+    def _timesync(self, link: SitlLink, msg: Any, t: float) -> None:
+        if msg.tc1 == 0:
+            link.send(mavlink.MAVLink_timesync_message(time.monotonic_ns(), msg.ts1))
+
+    def _ftp(self, link: SitlLink, msg: Any, t: float) -> None:
+        if msg.target_system not in (0, self.sysid):
+            return
+        payload = bytes(msg.payload)
+        if len(payload) < 12:
+            return
+        seq, session, opcode = struct.unpack_from("<HBB", payload, 0)
+        reply = bytearray(251)
+        struct.pack_into(
+            "<HBBBBBBI", reply, 0, (seq + 1) & 0xFFFF, session, FTP_NAK, 1, opcode, 0, 0, 0
+        )
+        reply[12] = FTP_ERR_UNKNOWN_COMMAND
+        link.send(
+            mavlink.MAVLink_file_transfer_protocol_message(
+                0, msg.get_srcSystem(), msg.get_srcComponent(), list(reply)
+            )
+        )
+
+    def _counter_messages(self, t: float) -> list[Any]:
+        tot = self.link_totals()
+        ms = self._boot_ms(t)
+        values = (
+            ("rx", tot.rx_packets),
+            ("rejected", tot.rx_rejected + sum(self.counters.rejected.values())),
+            ("malformed", tot.rx_malformed),
+            ("lost", tot.rx_lost),
+            ("setpoints", self.counters.setpoints),
+            ("failsafes", self.counters.failsafes),
+        )
+        out: list[Any] = [
+            mavlink.MAVLink_named_value_int_message(ms, n.encode(), v) for n, v in values
+        ]
+        out.append(
+            mavlink.MAVLink_statustext_message(
+                mavlink.MAV_SEVERITY_INFO, self.summary()[:50].encode()
+            )
+        )
+        return out
+
+    _handlers: ClassVar[dict[int, Callable[[SitlVehicle, SitlLink, Any, float], None]]] = {
+        mavlink.MAVLINK_MSG_ID_RC_CHANNELS_OVERRIDE: _rc_override,
+        mavlink.MAVLINK_MSG_ID_MANUAL_CONTROL: _manual_control,
+        mavlink.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET: _actuator_control,
+        mavlink.MAVLINK_MSG_ID_COMMAND_LONG: _command,
+        mavlink.MAVLINK_MSG_ID_COMMAND_INT: _command,
+        mavlink.MAVLINK_MSG_ID_SET_MODE: _set_mode_msg,
+        mavlink.MAVLINK_MSG_ID_REQUEST_DATA_STREAM: _request_data_stream,
+        mavlink.MAVLINK_MSG_ID_PARAM_REQUEST_LIST: _param_request_list,
+        mavlink.MAVLINK_MSG_ID_PARAM_REQUEST_READ: _param_request_read,
+        mavlink.MAVLINK_MSG_ID_PARAM_SET: _param_set,
+        mavlink.MAVLINK_MSG_ID_TIMESYNC: _timesync,
+        mavlink.MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL: _ftp,
+    }
+
+    # ------------------------------------------------------------------ reporting
+    def link_totals(self) -> LinkCounters:
+        tot = LinkCounters()
+        for link in self.links:
+            c = link.codec.counters
+            tot.rx_packets += c.rx_packets
+            tot.rx_malformed += c.rx_malformed
+            tot.rx_lost += c.rx_lost
+            tot.tx_packets += c.tx_packets
+            tot.tx_dropped += c.tx_dropped
+        return tot
+
+    def summary(self) -> str:
+        tot = self.link_totals()
+        rej = sum(self.counters.rejected.values())
+        return (
+            f"rx={tot.rx_packets} rej={rej} bad={tot.rx_malformed} lost={tot.rx_lost} "
+            f"sp={self.counters.setpoints} fs={self.counters.failsafes}"
+        )
+
+    def log_line(self, t: float) -> str:
+        tau = self.tau()
+        reasons = ", ".join(f"{k}: {v}" for k, v in sorted(self.counters.rejected.items()))
+        state = "ARMED" if self.armed else "disarmed"
+        fs = f" FAILSAFE({self.failsafe_reason})" if self.in_failsafe else ""
+        return (
+            f"sitl t={t:8.2f} s {state} {MODE_NAMES.get(self.mode, self.mode)}{fs} "
+            f"pos=({self.plant.x:.2f}, {self.plant.y:.2f}) m "
+            f"tau=({tau[0]:.2f}, {tau[1]:.2f}, {tau[2]:.2f}) {self.summary()}"
+            + (f" rejected[{reasons}]" if reasons else "")
+        )
