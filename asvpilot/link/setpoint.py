@@ -28,8 +28,8 @@ __all__ = [
     "ActuatorSlots",
     "RcChannels",
     "denormalise",
-    "normalise",
     "norm_from_pwm",
+    "normalise",
     "pwm_from_norm",
 ]
 

@@ -386,10 +386,13 @@ class SitlVehicle:
     def on_message(self, link: SitlLink, msg: Any, t: float) -> None:
         """Handle one received message at sim time ``t``."""
         mid = msg.get_msgId()
-        if self.sign_required and not msg.get_signed():
-            if mid != mavlink.MAVLINK_MSG_ID_RADIO_STATUS:
-                self.counters.reject("unsigned or bad signature")
-                return
+        if (
+            self.sign_required
+            and not msg.get_signed()
+            and mid != mavlink.MAVLINK_MSG_ID_RADIO_STATUS
+        ):
+            self.counters.reject("unsigned or bad signature")
+            return
         src = msg.get_srcSystem()
         if (
             mid in SETPOINT_IDS
