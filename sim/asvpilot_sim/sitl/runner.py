@@ -120,7 +120,10 @@ def prepare(
 
         def on_data(data: bytes, link: SitlLink = link) -> None:
             for msg in link.codec.feed(data):
-                vehicle.on_message(link, msg, clock.t)
+                try:
+                    vehicle.on_message(link, msg, clock.t)
+                except Exception as exc:  # a bad message must never stop the vehicle
+                    vehicle.counters.reject(f"handler error: {type(exc).__name__}")
 
         tr = open_transport(url, on_data)
         link.send_bytes = tr.send

@@ -291,7 +291,7 @@ class SitlVehicle:
         caps = (
             mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
             | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
-            | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ACTUATOR_TARGET
+            | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
             | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
         )
         return mavlink.MAVLink_autopilot_version_message(
@@ -359,7 +359,9 @@ class SitlVehicle:
             return
         reason = ""
         timeout = self.params["RC_OVERRIDE_TIME"]
-        if self.last_setpoint_t is None or t - self.last_setpoint_t > timeout:
+        # Like ArduPilot: the timeout runs from the last setpoint; before the first one after
+        # arming the force is zero anyway and nothing has "timed out".
+        if self.last_setpoint_t is not None and t - self.last_setpoint_t > timeout:
             reason = f"no setpoint for {timeout:g} s"
         if (
             not reason

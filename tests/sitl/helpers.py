@@ -1,0 +1,137 @@
+"""Helpers for tests that start the SITL as a real process on loopback."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("MAVLINK20", "1")  # before pymavlink.mavutil is imported
+
+from pymavlink import mavutil  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def free_tcp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+class Sitl:
+    """A running ``asvpilot-sim sitl`` process; stop() sends SIGTERM and waits."""
+
+    def __init__(self, args: list[str], *, quiet: bool = False) -> None:
+        cmd = [sys.executable, "-m", "asvpilot_sim.cli", "sitl", *args]
+        if quiet:
+            cmd.append("--quiet")
+        self.proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE,
+                                     stderr=subprocess.PIPE, text=True)
+        self.output = ""
+        self.errors = ""
+
+    def wait_ready(self, timeout: float = 20.0) -> None:
+        """Block until the SITL printed its start line (its links are open)."""
+        import selectors
+
+        assert self.proc.stdout is not None
+        sel = selectors.DefaultSelector()
+        sel.register(self.proc.stdout, selectors.EVENT_READ)
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if self.proc.poll() is not None:
+                raise RuntimeError(f"sitl exited {self.proc.returncode}: "
+                                   f"{self.proc.stderr.read() if self.proc.stderr else ''}")
+            if sel.select(timeout=0.2):
+                line = self.proc.stdout.readline()
+                self.output += line
+                if line.startswith("sitl: "):
+                    return
+        raise TimeoutError("sitl did not start")
+
+    def stop(self, timeout: float = 10.0) -> int:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+        try:
+            out, err = self.proc.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            out, err = self.proc.communicate()
+        self.output += out
+        self.errors += err
+        return int(self.proc.returncode)
+
+
+@contextlib.contextmanager
+def sitl(args: list[str], **kw: Any) -> Iterator[Sitl]:
+    proc = Sitl(args, **kw)
+    try:
+        proc.wait_ready()
+        yield proc
+    finally:
+        rc = proc.stop()
+        assert rc == 0, f"sitl exit {rc}: {proc.errors[-2000:]}"
+
+
+def gcs(url: str, sysid: int = 255, compid: int = 190, **kw: Any) -> Any:
+    """A pymavlink connection acting as a ground station."""
+    conn = mavutil.mavlink_connection(url, source_system=sysid, source_component=compid, **kw)
+    conn.WIRE_PROTOCOL_VERSION = "2.0"
+    return conn
+
+
+def wait_msg(conn: Any, mtype: str | list[str], timeout: float = 5.0,
+             cond: Any = None) -> Any:
+    """Next message of a type (optionally satisfying ``cond``), or None after ``timeout``."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        m = conn.recv_match(type=mtype, blocking=True, timeout=max(0.01, end - time.monotonic()))
+        if m is not None and (cond is None or cond(m)):
+            return m
+    return None
+
+
+def drain(conn: Any) -> int:
+    """Discard everything already received (so that the next message is fresh)."""
+    n = 0
+    while conn.recv_match(blocking=False) is not None:
+        n += 1
+    return n
+
+
+def latest(conn: Any, mtype: str, timeout: float = 2.0) -> Any:
+    """The first message of ``mtype`` received after everything queued was discarded."""
+    drain(conn)
+    return wait_msg(conn, mtype, timeout)
+
+
+def command(conn: Any, cmd: int, *params: float, timeout: float = 3.0) -> Any:
+    """COMMAND_LONG to sysid 1 / compid 1; return the matching COMMAND_ACK (or None)."""
+    p = list(params) + [0.0] * (7 - len(params))
+    conn.mav.command_long_send(1, 1, cmd, 0, *p)
+    return wait_msg(conn, "COMMAND_ACK", timeout, cond=lambda m: m.command == cmd)
+
+
+def rate_of(conn: Any, mtype: str, seconds: float) -> float:
+    """Messages per second of one type received over ``seconds``."""
+    n = 0
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        m = conn.recv_match(type=mtype, blocking=True, timeout=max(0.01, end - time.monotonic()))
+        if m is not None:
+            n += 1
+    return n / seconds
