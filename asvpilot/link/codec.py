@@ -14,6 +14,9 @@ the key itself is never logged or shown.
 
 from __future__ import annotations
 
+import hashlib
+import hmac
+import struct
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -22,7 +25,7 @@ from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-__all__ = ["LinkCounters", "MavCodec", "load_signing_key", "mavlink"]
+__all__ = ["LinkCounters", "MavCodec", "SigningKeyError", "load_signing_key", "mavlink"]
 
 # Signing timestamps count 10 us since 2015-01-01 00:00:00 UTC.
 _SIGNING_EPOCH = 1420070400
@@ -104,6 +107,32 @@ class MavCodec:
             s.timestamp = int((time.time() - _SIGNING_EPOCH) * 1e5)
             # Let unsigned / badly signed packets through the parser: the caller decides.
             s.allow_unsigned_callback = lambda _mav, _msgid: True
+            # pymavlink 2.4.x records a stream's timestamp *before* it checks the signature,
+            # so one forged packet with a future timestamp locks the real sender out (its
+            # packets then look like replays). Check the signature first.
+            self.mav.check_signature = self._check_signature
+
+    def _check_signature(self, msgbuf: bytearray, src_system: int, src_component: int) -> bool:
+        """Signature, then replay protection; only an authentic packet moves timestamps."""
+        s = self.mav.signing
+        key = s.secret_key
+        if key is None:
+            return False
+        digest = hashlib.sha256(key + bytes(msgbuf[:-6])).digest()[:6]
+        if not hmac.compare_digest(digest, bytes(msgbuf[-6:])):
+            return False
+        tlow, thigh = struct.unpack("<IH", bytes(msgbuf[-12:-6]))
+        timestamp = tlow + (thigh << 32)
+        stream = (msgbuf[-13], src_system, src_component)
+        last = s.stream_timestamps.get(stream)
+        if last is not None:
+            if timestamp <= last:
+                return False  # replayed or reordered
+        elif timestamp + 6_000_000 < s.timestamp:
+            return False  # a "new" stream more than a minute in the past
+        s.stream_timestamps[stream] = timestamp
+        s.timestamp = max(s.timestamp, timestamp)
+        return True
 
     @property
     def sysid(self) -> int:
@@ -121,22 +150,47 @@ class MavCodec:
         self.counters.tx_bytes += len(buf)
         return buf
 
-    def feed(self, data: bytes) -> list[Any]:
-        """Parse received bytes; return the valid messages, count and drop the rest."""
+    def feed(self, data: bytes, *, datagram: bool = False) -> list[Any]:
+        """Parse received bytes; return the valid messages, count and drop the rest.
+
+        When a frame fails (bad CRC, impossible length, unknown id) the parser resumes at the
+        byte after that frame's start marker, so a stray 0xFD/0xFE in line noise costs only
+        the bytes it corrupts, not the good packets behind it (important on serial links).
+        With ``datagram=True`` (UDP: a datagram holds whole packets) an unfinished frame at
+        the end of the datagram is garbage too and is rescanned the same way.
+        """
         c = self.counters
         c.rx_bytes += len(data)
-        try:
-            msgs = self.mav.parse_buffer(data) or []
-        except Exception:  # pymavlink raises for a few malformed inputs even when robust
-            c.rx_malformed += 1
-            self.mav.buf = bytearray()
-            self.mav.buf_index = 0
-            self.mav.expected_length = mavlink.HEADER_LEN_V1 + 2
-            return []
+        mav = self.mav
         out = []
-        for m in msgs:
+        pending = data
+        resyncs = 0
+        while True:
+            try:
+                m = mav.parse_char(pending)
+            except Exception:  # pymavlink raises for a few inputs even when robust
+                c.rx_malformed += 1
+                self._reset_parser()
+                break
+            pending = b""
+            if m is None:
+                left = mav.buf_len()
+                if datagram and left > 0 and resyncs < 256:
+                    c.rx_malformed += 1
+                    pending = bytes(mav.buf[mav.buf_index + 1 :])
+                    self._reset_parser()
+                    resyncs += 1
+                    if pending:
+                        continue
+                break
             if m.get_type() == "BAD_DATA":
                 c.rx_malformed += 1
+                frame = bytes(m.data)
+                if m.reason != "Bad prefix" and len(frame) > 1 and resyncs < 256:
+                    rest = frame[1:] + bytes(mav.buf[mav.buf_index :])
+                    self._reset_parser()
+                    pending = rest
+                    resyncs += 1
                 continue
             c.rx_packets += 1
             key = (m.get_srcSystem(), m.get_srcComponent())
@@ -149,6 +203,12 @@ class MavCodec:
             self._last_seq[key] = seq
             out.append(m)
         return out
+
+    def _reset_parser(self) -> None:
+        mav = self.mav
+        mav.buf = bytearray()
+        mav.buf_index = 0
+        mav.expected_length = mavlink.HEADER_LEN_V1 + 2
 
     def forget_peer(self, sysid: int, compid: int) -> None:
         """Reset sequence tracking for a peer (it rebooted)."""

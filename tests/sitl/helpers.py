@@ -15,7 +15,7 @@ from typing import Any
 
 os.environ.setdefault("MAVLINK20", "1")  # before pymavlink.mavutil is imported
 
-from pymavlink import mavutil  # noqa: E402
+from pymavlink import mavutil
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -39,8 +39,9 @@ class Sitl:
         cmd = [sys.executable, "-m", "asvpilot_sim.cli", "sitl", *args]
         if quiet:
             cmd.append("--quiet")
-        self.proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE,
-                                     stderr=subprocess.PIPE, text=True)
+        self.proc = subprocess.Popen(
+            cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        )
         self.output = ""
         self.errors = ""
 
@@ -54,8 +55,10 @@ class Sitl:
         end = time.monotonic() + timeout
         while time.monotonic() < end:
             if self.proc.poll() is not None:
-                raise RuntimeError(f"sitl exited {self.proc.returncode}: "
-                                   f"{self.proc.stderr.read() if self.proc.stderr else ''}")
+                raise RuntimeError(
+                    f"sitl exited {self.proc.returncode}: "
+                    f"{self.proc.stderr.read() if self.proc.stderr else ''}"
+                )
             if sel.select(timeout=0.2):
                 line = self.proc.stdout.readline()
                 self.output += line
@@ -94,8 +97,7 @@ def gcs(url: str, sysid: int = 255, compid: int = 190, **kw: Any) -> Any:
     return conn
 
 
-def wait_msg(conn: Any, mtype: str | list[str], timeout: float = 5.0,
-             cond: Any = None) -> Any:
+def wait_msg(conn: Any, mtype: str | list[str], timeout: float = 5.0, cond: Any = None) -> Any:
     """Next message of a type (optionally satisfying ``cond``), or None after ``timeout``."""
     end = time.monotonic() + timeout
     while time.monotonic() < end:

@@ -28,9 +28,18 @@ def _override(conn, throttle: int, target: int = 1) -> None:  # type: ignore[no-
 
 def test_ground_station_session() -> None:
     port, foreign_port = free_udp_port(), free_udp_port()
-    with sitl(["--config", PLANT, "--out", f"udpout:127.0.0.1:{port}",
-               "--out", f"udpin:127.0.0.1:{foreign_port}",
-               "--param", "RC_OVERRIDE_TIME=0.5"]) as proc:
+    with sitl(
+        [
+            "--config",
+            PLANT,
+            "--out",
+            f"udpout:127.0.0.1:{port}",
+            "--out",
+            f"udpin:127.0.0.1:{foreign_port}",
+            "--param",
+            "RC_OVERRIDE_TIME=0.5",
+        ]
+    ) as proc:
         conn = gcs(f"udpin:127.0.0.1:{port}")
         hb = wait_msg(conn, "HEARTBEAT", 5.0, cond=lambda m: m.get_srcSystem() == 1)
         assert hb is not None, proc.errors

@@ -118,8 +118,10 @@ def prepare(
             lambda _data: False,
         )
 
-        def on_data(data: bytes, link: SitlLink = link) -> None:
-            for msg in link.codec.feed(data):
+        datagram = url.kind in ("udpin", "udpout")
+
+        def on_data(data: bytes, link: SitlLink = link, datagram: bool = datagram) -> None:
+            for msg in link.codec.feed(data, datagram=datagram):
                 try:
                     vehicle.on_message(link, msg, clock.t)
                 except Exception as exc:  # a bad message must never stop the vehicle
