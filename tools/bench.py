@@ -11,6 +11,8 @@ are shared and noisy: compare within a run, not across days):
 - ``rk4_step_us``: one Cybership II RK4 sub-step (four derivative evaluations).
 - ``paper_circle_run_s``: wall time of the 300 s ``paper-circle`` scenario (all controllers,
   one after the other, in this process).
+- ``sitl_lockstep``: a 300 s lockstep SITL run at 50 Hz exchanged over loopback UDP with the
+  scripted client of ``tools/lockstep_client.py``, as a multiple of real time.
 """
 
 from __future__ import annotations
@@ -118,6 +120,50 @@ def bench_paper_circle() -> dict[str, Any]:
     return out
 
 
+def bench_sitl_lockstep(duration: float = 300.0) -> dict[str, Any]:
+    """Wall time of a lockstep SITL run driven by the scripted client over loopback UDP."""
+    import socket
+    import subprocess
+
+    from tools.lockstep_client import run_client
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    procs: list[subprocess.Popen[bytes]] = []
+
+    def start() -> None:
+        procs.append(
+            subprocess.Popen(
+                [
+                    sys.executable,
+                    "-m",
+                    "asvpilot_sim.cli",
+                    "sitl",
+                    "--lockstep",
+                    "--quiet",
+                    "--config",
+                    str(ROOT / "tests" / "sitl" / "plant-at-rest.yaml"),
+                    "--out",
+                    f"udpout:127.0.0.1:{port}",
+                    "--duration",
+                    str(duration),
+                ],
+                cwd=ROOT,
+            )
+        )
+
+    res = run_client(port, ready=start)
+    procs[0].wait(timeout=120)
+    return {
+        "sim_s": res["sim_s"],
+        "wall_s": res["wall_s"],
+        "steps": res["steps"],
+        "speedup_vs_real_time": res["speedup"],
+        "control_rate_hz": 50,
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="fewer repetitions (smoke run)")
@@ -133,6 +179,7 @@ def main(argv: list[str] | None = None) -> int:
         "controller_step_us": bench_controller(number, repeat),
         "rk4_step_us": bench_rk4(number * 5, repeat),
         "paper_circle_run_s": None if args.quick else bench_paper_circle(),
+        "sitl_lockstep": bench_sitl_lockstep(20.0 if args.quick else 300.0),
     }
     text = json.dumps(result, indent=2)
     print(text)

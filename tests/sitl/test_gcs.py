@@ -154,3 +154,17 @@ def test_bad_url_and_busy_port_exit_2() -> None:
         busy.proc.wait(timeout=20)
         assert busy.stop() == 2
         assert "address already in use" in busy.errors
+
+
+def test_tcp_server_link() -> None:
+    from .helpers import free_tcp_port
+
+    port = free_tcp_port()
+    with sitl(["--out", f"tcpin:127.0.0.1:{port}"]):
+        conn = gcs(f"tcp:127.0.0.1:{port}")
+        hb = wait_msg(conn, "HEARTBEAT", 5.0, cond=lambda m: m.get_srcSystem() == 1)
+        assert hb is not None and hb.type == 11
+        conn.mav.param_request_read_send(1, 1, b"SYSID_MYGCS", -1)
+        m = wait_msg(conn, "PARAM_VALUE", 3.0, cond=lambda m: m.param_id == "SYSID_MYGCS")
+        assert m is not None and m.param_value == 255
+        conn.close()
