@@ -55,7 +55,7 @@ def _arm(v: SitlVehicle, link: SitlLink, gcs: MavCodec) -> None:
 
 
 def test_rc_override_mapping_and_ignore_release() -> None:
-    v, link, cap, gcs = _vehicle()
+    v, link, _cap, gcs = _vehicle()
     _arm(v, link, gcs)
     # throttle ch3 = surge, lateral ch4 = sway, steering ch1 = yaw
     _deliver(
@@ -84,7 +84,7 @@ def test_rc_override_mapping_and_ignore_release() -> None:
 
 
 def test_rc_override_remapped_to_high_channel() -> None:
-    v, link, cap, gcs = _vehicle(RCMAP_THROTTLE=10)
+    v, link, _cap, gcs = _vehicle(RCMAP_THROTTLE=10)
     _arm(v, link, gcs)
     chans = [IGN] * 8 + [0] * 10
     chans[9] = 1900  # channel 10
@@ -96,7 +96,7 @@ def test_rc_override_remapped_to_high_channel() -> None:
 
 
 def test_rc_override_needs_manual_armed_and_gcs_sysid() -> None:
-    v, link, cap, gcs = _vehicle()
+    v, link, _cap, gcs = _vehicle()
     sp = mavlink.MAVLink_rc_channels_override_message(1, 1, IGN, IGN, 2000, IGN, IGN, IGN, IGN, IGN)
     _deliver(v, link, gcs, sp)
     assert v.counters.rejected == {"rc_override: disarmed": 1}
@@ -110,7 +110,7 @@ def test_rc_override_needs_manual_armed_and_gcs_sysid() -> None:
 
 
 def test_manual_control_spec_axes() -> None:
-    v, link, cap, gcs = _vehicle()
+    v, link, _cap, gcs = _vehicle()
     _arm(v, link, gcs)
     _deliver(v, link, gcs, mavlink.MAVLink_manual_control_message(1, 500, -1000, 0, 250, 0))
     assert v.tau() == pytest.approx((4.0, -4.0, 0.625))
@@ -119,7 +119,7 @@ def test_manual_control_spec_axes() -> None:
 
 
 def test_actuator_control_slots() -> None:
-    v, link, cap, gcs = _vehicle(ASV_ACT_SWAY=5)
+    v, link, _cap, gcs = _vehicle(ASV_ACT_SWAY=5)
     _arm(v, link, gcs)
     controls = [0.0] * 8
     controls[3], controls[5], controls[2] = 0.25, -0.5, 1.5
