@@ -1,27 +1,234 @@
-"""``asvpilot``: the MAVLink bridge service (the link, scheduler and state machine come with
-the service issue; until then this entry point only documents itself)."""
+"""``asvpilot``: the MAVLink bridge service.
+
+Exit codes: 0 normal stop (signal or --duration), 2 bad configuration or option (nothing
+started), 3 no vehicle seen within ``safety.vehicle_timeout_s``, 4 the link could not be opened.
+"""
 
 from __future__ import annotations
 
 import argparse
+import asyncio
+import contextlib
+import dataclasses
 import sys
+from typing import Any
+
+from rich.console import Console
+from rich.markup import escape
+
+from asvpilot.config import ConfigError
+from asvpilot.link.codec import SigningKeyError
+from asvpilot.link.url import LinkUrlError, parse_link_url
+
+EXIT_USAGE = 2
 
 
 def _parser() -> argparse.ArgumentParser:
-    return argparse.ArgumentParser(
+    p = argparse.ArgumentParser(
         prog="asvpilot",
-        description="MAVLink bridge running the Pan-Lai-Yang-Wu NN tracking controller. "
-        "The live service is not built yet: use 'asvpilot-sim run' for offline scenarios.",
+        description="MAVLink bridge running the Pan-Lai-Yang-Wu NN tracking controller: reads "
+        "LOCAL_POSITION_NED and ATTITUDE, sends surge/sway/yaw setpoints. Stops on SIGINT/"
+        "SIGTERM (neutral setpoints first). Exit 0 ok, 2 bad config/option, 3 no vehicle, "
+        "4 link cannot be opened.",
     )
+    p.add_argument(
+        "--connect",
+        default=None,
+        metavar="URL",
+        help="link: udp:HOST:PORT (listen), udpout:, tcp:, tcpin:, /dev/ttyX:BAUD "
+        "(default from config, else udp:127.0.0.1:14550)",
+    )
+    p.add_argument(
+        "--config",
+        default=None,
+        metavar="FILE",
+        help="service YAML (see docs/service.md; default config/service.yaml keys)",
+    )
+    p.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        metavar="S",
+        help="stop after S seconds of tracking and print the summary",
+    )
+    p.add_argument(
+        "--schedule",
+        choices=("fixed", "on_state"),
+        default=None,
+        help="fixed-rate deadline scheduler, or one step per new state (lockstep)",
+    )
+    p.add_argument("--rate", type=float, default=None, metavar="HZ", help="control rate")
+    p.add_argument(
+        "--encoder",
+        choices=("rc_override", "manual_control", "actuator_control"),
+        default=None,
+        help="output message",
+    )
+    p.add_argument(
+        "--arm",
+        action="store_true",
+        default=None,
+        help="arm the vehicle when ready (default: wait for the operator)",
+    )
+    p.add_argument(
+        "--set-manual",
+        action="store_true",
+        default=None,
+        help="put the vehicle in MANUAL when ready",
+    )
+    p.add_argument("--sysid", type=int, default=None, help="our MAVLink sysid (default 255)")
+    p.add_argument(
+        "--signing-key",
+        default=None,
+        metavar="FILE",
+        help="MAVLink 2 signing key file (32 bytes or 64 hex digits)",
+    )
+    p.add_argument(
+        "--run-dir",
+        default=None,
+        metavar="DIR",
+        help="where CSV, .tlog and metrics.json go (default runs/service)",
+    )
+    p.add_argument("--no-log", action="store_true", help="write no run directory")
+    p.add_argument("--no-dashboard", action="store_true", help="plain log lines even on a terminal")
+    return p
+
+
+def _apply(cfg: Any, args: argparse.Namespace) -> Any:
+    link, control, safety, log, enc = cfg.link, cfg.control, cfg.safety, cfg.log, cfg.encoder
+    if args.connect is not None:
+        try:
+            parse_link_url(args.connect)
+        except LinkUrlError as exc:
+            raise ConfigError("command line", "--connect", str(exc)) from None
+        link = dataclasses.replace(link, connect=args.connect)
+    if args.sysid is not None:
+        if not 0 < args.sysid < 256:
+            raise ConfigError("command line", "--sysid", "an integer 1-255", args.sysid)
+        link = dataclasses.replace(link, sysid=args.sysid)
+    if args.signing_key is not None:
+        link = dataclasses.replace(link, signing_key_file=args.signing_key)
+    if args.schedule is not None:
+        control = dataclasses.replace(control, schedule=args.schedule)
+    if args.rate is not None:
+        if not 0 < args.rate <= 1000:
+            raise ConfigError("command line", "--rate", "a rate in (0, 1000] Hz", args.rate)
+        control = dataclasses.replace(control, rate_hz=args.rate)
+    if args.encoder is not None:
+        enc = dataclasses.replace(enc, type=args.encoder)
+    if args.arm:
+        safety = dataclasses.replace(safety, arm=True)
+    if args.set_manual:
+        safety = dataclasses.replace(safety, set_manual=True)
+    if args.run_dir is not None:
+        log = dataclasses.replace(log, run_dir=args.run_dir)
+    if args.no_log:
+        log = dataclasses.replace(log, run_dir=None)
+    duration = cfg.duration
+    if args.duration is not None:
+        if not args.duration > 0:
+            raise ConfigError("command line", "--duration", "a number > 0", args.duration)
+        duration = args.duration
+    return dataclasses.replace(
+        cfg, link=link, control=control, safety=safety, log=log, encoder=enc, duration=duration
+    )
+
+
+async def _run(cfg: Any, console: Console, dashboard: bool) -> int:
+    from asvpilot.service.runner import Service
+
+    lines: list[str] = []
+
+    def log(text: str) -> None:
+        if dashboard:
+            lines.append(text)
+            console.log(escape(text))
+        else:
+            print(text, flush=True)
+
+    svc = Service(cfg, log=log)
+    if dashboard:
+        from rich.live import Live
+
+        from asvpilot.service.dashboard import render
+
+        async def refresh(live: Live) -> None:
+            while True:
+                live.update(render(svc.snapshot()))
+                await asyncio.sleep(0.25)
+
+        with Live(
+            render(svc.snapshot()), console=console, refresh_per_second=4, transient=False
+        ) as live:
+            task = asyncio.create_task(refresh(live))
+            try:
+                code = await svc.run()
+            finally:
+                task.cancel()
+                with contextlib.suppress(asyncio.CancelledError):
+                    await task
+                live.update(render(svc.snapshot()))
+    else:
+
+        async def status() -> None:
+            while True:
+                await asyncio.sleep(cfg.log.status_interval_s)
+                print(svc.status_line(), flush=True)
+
+        task = asyncio.create_task(status())
+        try:
+            code = await svc.run()
+        finally:
+            task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await task
+    _print_summary(svc, console if dashboard else None)
+    return code
+
+
+def _print_summary(svc: Any, console: Console | None) -> None:
+    s = getattr(svc, "final_summary", None) or svc.summary()
+    lat = s["service"]["lateness_ms"]
+    lines = [f"asvpilot summary: {s['service']['steps']} control steps"]
+    if "rms_error_norm_ss" in s:
+        lines.append(
+            f"  error norm (41): RMS {s['rms_error_norm_ss']:.4f} over "
+            f"{s['ss_window'][0]:.1f}-{s['ss_window'][1]:.1f} s, peak {s['peak_error_norm']:.3f}, "
+            f"IAE {s['iae']:.2f}; max |tau| {', '.join(f'{x:.2f}' for x in s['max_abs_tau'])}"
+        )
+    if lat:
+        lines.append(
+            f"  loop lateness p50/p99 {lat['p50']:.3f}/{lat['p99']:.3f} ms, "
+            f"missed {lat['missed']} of {lat['ticks'] + lat['missed']}"
+        )
+    sv = s["service"]
+    lines.append(
+        f"  rx {sv['rx_packets']} packets, malformed {sv['rx_malformed']}, lost "
+        f"{sv['rx_lost']}, rejected {sum(sv['rejected'].values())}; "
+        f"cpu {sv['cpu_s']:.2f} s"
+    )
+    if svc.run_dir is not None:
+        lines.append(f"  run directory {svc.run_dir}")
+    for line in lines:
+        if console is not None:
+            console.print(escape(line), highlight=False)
+        else:
+            print(line, flush=True)
 
 
 def main(argv: list[str] | None = None) -> int:
-    _parser().parse_args(argv)
-    print(
-        "asvpilot: the MAVLink service is not implemented yet; see 'asvpilot-sim run --help'",
-        file=sys.stderr,
-    )
-    return 2
+    args = _parser().parse_args(argv)
+    err = Console(stderr=True)
+    try:
+        from asvpilot.service.config import load_service_config
+
+        cfg = _apply(load_service_config(args.config), args)
+        console = Console()
+        dashboard = console.is_terminal and not args.no_dashboard
+        return asyncio.run(_run(cfg, console, dashboard))
+    except (ConfigError, SigningKeyError, LinkUrlError) as exc:
+        err.print(f"[red]error:[/red] {escape(str(exc))}", highlight=False)
+        return EXIT_USAGE
 
 
 if __name__ == "__main__":

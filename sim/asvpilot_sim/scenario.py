@@ -25,6 +25,7 @@ from asvpilot.control.base import Saturation
 from asvpilot.control.factory import ControllerConfig, build_controller
 from asvpilot.frames import wrap_pi
 from asvpilot.model import ModelConfig, build_params
+from asvpilot.runlog import COLUMNS, summary_metrics
 from asvpilot.trajectory import TrajectoryConfig, build_trajectory
 from asvpilot_sim.disturbance import (
     CurrentConfig,
@@ -46,30 +47,6 @@ __all__ = [
     "run_controller",
     "write_outputs",
 ]
-
-#: CSV columns shared by the offline runner and the service's run log.
-COLUMNS = (
-    "t",
-    "x",
-    "y",
-    "psi",
-    "u",
-    "v",
-    "r",
-    "x_d",
-    "y_d",
-    "psi_d",
-    "e_x",
-    "e_y",
-    "e_psi",
-    "tau_cmd_u",
-    "tau_cmd_v",
-    "tau_cmd_r",
-    "tau_u",
-    "tau_v",
-    "tau_r",
-    "w_norm",
-)
 
 
 def _limits(value: Any, ctx: _Ctx) -> tuple[float, float, float]:
@@ -337,18 +314,7 @@ def metrics(log: RunLog, cfg: ScenarioConfig) -> dict[str, Any]:
             reason=log.reason,
         )
         return out
-    t = log.column("t")
-    en = error_norm(log)
-    dt = 1.0 / cfg.control_rate_hz
-    sel = (t >= w[0] - 1e-9) & (t <= w[1] + 1e-9)
-    tau = log.data[:, [COLUMNS.index(c) for c in ("tau_u", "tau_v", "tau_r")]]
-    out.update(
-        rms_error_norm_ss=float(np.sqrt(np.mean(en[sel] ** 2))),
-        max_error_norm_ss=float(np.max(en[sel])),
-        peak_error_norm=float(np.max(en)),
-        iae=float(np.sum(en[:-1]) * dt),
-        max_abs_tau=[float(x) for x in np.max(np.abs(tau), axis=0)],
-    )
+    out.update(summary_metrics(log.data, 1.0 / cfg.control_rate_hz, (w[0], w[1])))
     return out
 
 

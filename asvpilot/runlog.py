@@ -1,0 +1,117 @@
+"""Run logs shared by the offline runner and the service: named CSV columns, the summary
+metrics of the paper's comparison, and a .tlog writer for MAVLink traffic."""
+
+from __future__ import annotations
+
+import csv
+import json
+import struct
+import time
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+
+__all__ = ["COLUMNS", "CsvLog", "TlogWriter", "summary_metrics"]
+
+#: CSV columns of a run (earth-frame errors, heading wrapped; tau commanded and applied).
+COLUMNS = (
+    "t",
+    "x",
+    "y",
+    "psi",
+    "u",
+    "v",
+    "r",
+    "x_d",
+    "y_d",
+    "psi_d",
+    "e_x",
+    "e_y",
+    "e_psi",
+    "tau_cmd_u",
+    "tau_cmd_v",
+    "tau_cmd_r",
+    "tau_u",
+    "tau_v",
+    "tau_r",
+    "w_norm",
+)
+
+
+def summary_metrics(data: np.ndarray, dt: float, window: tuple[float, float]) -> dict[str, Any]:
+    """Figures over a run's rows (``COLUMNS`` order): error norm (41) RMS/max over the
+    steady-state ``window``, peak and IAE (rectangle rule, step ``dt``) over the run, and the
+    largest applied |tau| per axis."""
+    t = data[:, 0]
+    ex, ey, ep = (data[:, COLUMNS.index(c)] for c in ("e_x", "e_y", "e_psi"))
+    en = np.sqrt(ex**2 + ey**2 + ep**2)
+    sel = (t >= window[0] - 1e-9) & (t <= window[1] + 1e-9)
+    if not sel.any():
+        sel = np.ones_like(t, dtype=bool)
+    tau = data[:, [COLUMNS.index(c) for c in ("tau_u", "tau_v", "tau_r")]]
+    return {
+        "rms_error_norm_ss": float(np.sqrt(np.mean(en[sel] ** 2))),
+        "max_error_norm_ss": float(np.max(en[sel])),
+        "peak_error_norm": float(np.max(en)),
+        "iae": float(np.sum(en[:-1]) * dt),
+        "max_abs_tau": [float(x) for x in np.max(np.abs(tau), axis=0)],
+    }
+
+
+class CsvLog:
+    """Rows with :data:`COLUMNS`, written as they come (flushed every ``flush_s``)."""
+
+    def __init__(self, path: Path, flush_s: float = 1.0) -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self.path = path
+        self._fh: IO[str] = open(path, "w", newline="")  # noqa: SIM115 - closed in close()
+        self._w = csv.writer(self._fh)
+        self._w.writerow(COLUMNS)
+        self.rows: list[tuple[float, ...]] = []
+        self._flush_s = flush_s
+        self._last_flush = time.monotonic()
+
+    def append(self, row: tuple[float, ...]) -> None:
+        self.rows.append(row)
+        self._w.writerow([f"{x:.9g}" for x in row])
+        now = time.monotonic()
+        if now - self._last_flush > self._flush_s:
+            self._fh.flush()
+            self._last_flush = now
+
+    def close(self) -> None:
+        if not self._fh.closed:
+            self._fh.flush()
+            self._fh.close()
+
+    def array(self) -> np.ndarray:
+        return np.array(self.rows, dtype=float).reshape(-1, len(COLUMNS))
+
+
+class TlogWriter:
+    """MAVLink telemetry log: each packet prefixed by a big-endian uint64 of microseconds
+    since the Unix epoch (the format pymavlink's ``mavlogdump.py`` and MAVProxy read)."""
+
+    def __init__(self, path: Path) -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self.path = path
+        self._fh: IO[bytes] = open(path, "wb")  # noqa: SIM115 - closed in close()
+        self.packets = 0
+
+    def write(self, data: bytes, t_unix: float | None = None) -> None:
+        if self._fh.closed:
+            return
+        us = int((time.time() if t_unix is None else t_unix) * 1e6)
+        self._fh.write(struct.pack(">Q", us) + data)
+        self.packets += 1
+
+    def close(self) -> None:
+        if not self._fh.closed:
+            self._fh.flush()
+            self._fh.close()
+
+
+def write_metrics(path: Path, metrics: dict[str, Any]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(metrics, indent=2) + "\n")

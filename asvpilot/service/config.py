@@ -1,0 +1,154 @@
+"""Service configuration: ``asvpilot --config service.yaml`` (strict, like scenario files)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+from asvpilot.config import _Ctx, load_dataclass, load_yaml_file, param
+from asvpilot.control.factory import ControllerConfig, NNConfig
+from asvpilot.link.setpoint import ActuatorSlots, RcChannels
+from asvpilot.link.url import LinkUrlError, parse_link_url
+from asvpilot.trajectory import CircleConfig, TrajectoryConfig
+
+__all__ = ["ServiceConfig", "load_service_config"]
+
+
+def _url(value: Any, ctx: _Ctx) -> str:
+    if not isinstance(value, str):
+        ctx.fail("a connection string such as udp:127.0.0.1:14550", value)
+    try:
+        parse_link_url(value)
+    except LinkUrlError as exc:
+        ctx.fail(f"a valid connection string ({exc})")
+    return value
+
+
+def _default_controller() -> NNConfig:
+    return NNConfig(type="nn", nu_max=(1.0, 0.5, 0.4))
+
+
+def _default_trajectory() -> CircleConfig:
+    return CircleConfig(type="circle", radius=10.0, omega=0.05)
+
+
+@dataclass(frozen=True, kw_only=True)
+class LinkConfig:
+    """The MAVLink connection to the autopilot."""
+
+    connect: str = param(
+        "udp:127.0.0.1:14550",
+        parse=_url,
+        type_doc="connection string",
+        doc="udp:/udpin: (listen), udpout:, tcp:, tcpin:, or /dev/ttyX:BAUD",
+    )
+    sysid: int = param(
+        255, ge=1, le=255, doc="our sysid; ArduPilot takes RC overrides only from SYSID_MYGCS (255)"
+    )
+    compid: int = param(191, ge=0, le=255, doc="our compid (191 = MAV_COMP_ID_ONBOARD_COMPUTER)")
+    vehicle_sysid: int = param(1, ge=1, le=255, doc="accept state only from this sysid")
+    vehicle_compid: int = param(1, ge=0, le=255, doc="... and this compid")
+    signing_key_file: str | None = param(None, doc="MAVLink 2 signing key (32 bytes or 64 hex)")
+    heartbeat_hz: float = param(1.0, gt=0.0, le=10.0, unit="Hz", doc="our HEARTBEAT rate")
+    stream_hz: float = param(
+        50.0, gt=0.0, le=1000.0, unit="Hz", doc="rate requested for LOCAL_POSITION_NED and ATTITUDE"
+    )
+
+
+@dataclass(frozen=True, kw_only=True)
+class ControlConfig:
+    """What runs and how often."""
+
+    rate_hz: float = param(50.0, gt=0.0, le=1000.0, unit="Hz", doc="control rate (fixed mode)")
+    schedule: Literal["fixed", "on_state"] = param(
+        "fixed", doc="fixed: deadline scheduler; on_state: one step per new state (lockstep SITL)"
+    )
+    controller: ControllerConfig = param(
+        default_factory=_default_controller, doc="controller (as in a scenario's controllers list)"
+    )
+    trajectory: TrajectoryConfig = param(
+        default_factory=_default_trajectory, doc="reference trajectory (as in a scenario)"
+    )
+    trajectory_start: Literal["absolute", "relative"] = param(
+        "absolute",
+        doc="absolute: NED coordinates as given; relative: shifted and rotated so that its "
+        "start is the vehicle's pose when tracking starts",
+    )
+    restart_on_resume: bool = param(
+        True, doc="after a failsafe, restart the trajectory (true) or continue its clock"
+    )
+
+
+@dataclass(frozen=True, kw_only=True)
+class EncoderConfig:
+    """How tau is put into MAVLink."""
+
+    type: Literal["rc_override", "manual_control", "actuator_control"] = param(
+        "rc_override", doc="output message (docs/mavlink.md); rc_override needs MANUAL mode"
+    )
+    force_max: tuple[float, float, float] = param(
+        (8.0, 4.0, 2.5), unit="N, N, N m", doc="force at normalised command 1 per axis"
+    )
+    rc_channels: RcChannels = param(default_factory=RcChannels, doc="RC channel per axis")
+    actuator_slots: ActuatorSlots = param(
+        default_factory=ActuatorSlots, doc="SET_ACTUATOR_CONTROL_TARGET slot per axis"
+    )
+
+    def __post_init__(self) -> None:
+        if not all(f > 0 for f in self.force_max):
+            raise ValueError("encoder.force_max must be > 0 per axis")
+
+
+@dataclass(frozen=True, kw_only=True)
+class SafetyConfig:
+    """Failsafe triggers and start-up behaviour."""
+
+    stale_timeout_s: float = param(
+        0.5, gt=0.0, le=30.0, unit="s", doc="pose older than this -> failsafe"
+    )
+    heartbeat_timeout_s: float = param(
+        3.0, gt=0.0, le=60.0, unit="s", doc="no vehicle HEARTBEAT for this long -> failsafe"
+    )
+    vehicle_timeout_s: float = param(
+        30.0, gt=0.0, unit="s", doc="exit with an error if no vehicle is seen this long"
+    )
+    arm: bool = param(False, doc="arm the vehicle when ready (otherwise wait for the operator)")
+    set_manual: bool = param(False, doc="put the vehicle in MANUAL when ready")
+    max_speed: float = param(20.0, gt=0.0, unit="m/s", doc="state beyond this is rejected")
+    max_yaw_rate: float = param(10.0, gt=0.0, unit="rad/s", doc="state beyond this is rejected")
+    max_position: float = param(1e5, gt=0.0, unit="m", doc="|x|, |y| beyond this is rejected")
+
+
+@dataclass(frozen=True, kw_only=True)
+class LogConfig:
+    """What is kept."""
+
+    run_dir: str | None = param(
+        "runs/service", doc="folder for CSV, .tlog, metrics.json; null = none"
+    )
+    tlog: bool = param(True, doc="record all MAVLink traffic to a .tlog (mavlogdump.py reads it)")
+    status_interval_s: float = param(
+        5.0, gt=0.0, unit="s", doc="period of the plain log line (no terminal)"
+    )
+
+
+@dataclass(frozen=True, kw_only=True)
+class ServiceConfig:
+    """The whole service configuration file."""
+
+    link: LinkConfig = param(default_factory=LinkConfig, doc="MAVLink connection")
+    control: ControlConfig = param(default_factory=ControlConfig, doc="controller and schedule")
+    encoder: EncoderConfig = param(default_factory=EncoderConfig, doc="output message")
+    safety: SafetyConfig = param(default_factory=SafetyConfig, doc="failsafes")
+    log: LogConfig = param(default_factory=LogConfig, doc="run directory")
+    duration: float | None = param(
+        None, gt=0.0, unit="s", doc="stop after this long tracking (null: run until signalled)"
+    )
+
+
+def load_service_config(path: str | Path | None) -> ServiceConfig:
+    """Load and validate a service YAML file (None: all defaults)."""
+    if path is None:
+        return ServiceConfig()
+    return load_dataclass(ServiceConfig, load_yaml_file(path), source=str(path))

@@ -1,0 +1,83 @@
+"""Output encoders: tau [N, N, N m] -> one MAVLink setpoint message (docs/mavlink.md).
+
+tau is normalised by the configured per-axis maxima and saturated to [-1, 1]
+(:func:`asvpilot.link.setpoint.normalise`); a non-finite component becomes 0 there, and the
+service never passes one in the first place. ``neutral()`` is the all-zero command.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Any
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from asvpilot.link.setpoint import (
+    MANUAL_INVALID,
+    RC_CHANNELS,
+    RC_IGNORE,
+    normalise,
+    pwm_from_norm,
+)
+from asvpilot.service.config import EncoderConfig
+
+__all__ = ["Encoder"]
+
+Vec3 = tuple[float, float, float]
+
+
+class Encoder:
+    """Builds the setpoint message of the configured kind for a target vehicle."""
+
+    def __init__(
+        self,
+        cfg: EncoderConfig,
+        *,
+        target_sysid: int,
+        target_compid: int,
+        clock_us: Callable[[], int] | None = None,
+    ) -> None:
+        self.cfg = cfg
+        self.clock_us = clock_us or (lambda: int(time.monotonic() * 1e6))
+        self.kind = cfg.type
+        self.target_sysid = target_sysid
+        self.target_compid = target_compid
+        self.force_max = cfg.force_max
+
+    def normalised(self, tau: Vec3) -> Vec3:
+        return normalise(tau, self.force_max)
+
+    def encode(self, tau: Vec3) -> Any:
+        """The message for tau (normalised and saturated)."""
+        return self.encode_normalised(self.normalised(tau))
+
+    def neutral(self) -> Any:
+        return self.encode_normalised((0.0, 0.0, 0.0))
+
+    def encode_normalised(self, u: Vec3) -> Any:
+        if self.kind == "rc_override":
+            ch = self.cfg.rc_channels
+            chans = [RC_IGNORE] * 8 + [0] * (RC_CHANNELS - 8)  # 9-18: 0 = ignore
+            for axis, c in ((0, ch.surge), (1, ch.sway), (2, ch.yaw)):
+                chans[c - 1] = pwm_from_norm(u[axis])
+            return mavlink.MAVLink_rc_channels_override_message(
+                self.target_sysid, self.target_compid, *chans
+            )
+        if self.kind == "manual_control":
+            return mavlink.MAVLink_manual_control_message(
+                self.target_sysid,
+                round(1000 * u[0]),
+                round(1000 * u[1]),
+                MANUAL_INVALID,
+                round(1000 * u[2]),
+                0,
+            )
+        slots = self.cfg.actuator_slots
+        controls = [0.0] * 8
+        controls[slots.surge] = u[0]
+        controls[slots.sway] = u[1]
+        controls[slots.yaw] = u[2]
+        return mavlink.MAVLink_set_actuator_control_target_message(
+            self.clock_us(), 0, self.target_sysid, self.target_compid, controls
+        )

@@ -1,0 +1,229 @@
+"""Fixed-rate deadline scheduling on asyncio, measured.
+
+Stock asyncio wakes late: Python 3.11's selector loop rounds epoll timeouts up to whole
+milliseconds (and some values twice), so ``asyncio.sleep(deadline - now)`` at 100 Hz is ~1 ms
+late on average and misses >10 % of ticks at 1 kHz on our machines. This module offers:
+
+``timerfd`` (Linux, the default)
+    A periodic CLOCK_MONOTONIC ``timerfd`` (created through libc with ctypes) registered
+    with ``loop.add_reader``. The kernel's high-resolution timer makes the fd readable at the
+    deadline, which wakes epoll at once whatever its own timeout; the read returns how many
+    periods expired, so missed ticks are counted exactly and deadlines never drift. No
+    spinning: CPU use is the work itself.
+``hybrid``
+    ``asyncio.sleep`` to 1.5 ms before the deadline, then spin: accurate everywhere, but the
+    spin costs CPU (used where timerfd is not available).
+``sleep``
+    Plain ``asyncio.sleep(deadline - now)`` (the baseline in the benchmark).
+
+Every mode records lateness (now - deadline at the callback) and missed ticks.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import ctypes
+import ctypes.util
+import math
+import os
+import time
+from collections import deque
+from collections.abc import Callable
+from typing import Literal
+
+__all__ = ["DeadlineScheduler", "LatencyStats", "timerfd_available"]
+
+Method = Literal["timerfd", "hybrid", "sleep"]
+
+
+class LatencyStats:
+    """Ring buffer of recent samples [s] with percentiles."""
+
+    def __init__(self, size: int = 4096) -> None:
+        self.samples: deque[float] = deque(maxlen=size)
+        self.count = 0
+        self.max = 0.0
+
+    def record(self, x: float) -> None:
+        self.samples.append(x)
+        self.count += 1
+        if x > self.max:
+            self.max = x
+
+    def percentile(self, q: float) -> float:
+        """q in [0, 100]; nan when empty."""
+        if not self.samples:
+            return math.nan
+        s = sorted(self.samples)
+        k = min(len(s) - 1, max(0, round(q / 100.0 * (len(s) - 1))))
+        return s[k]
+
+    @property
+    def p50(self) -> float:
+        return self.percentile(50)
+
+    @property
+    def p99(self) -> float:
+        return self.percentile(99)
+
+
+class _Timespec(ctypes.Structure):
+    _fields_ = [("tv_sec", ctypes.c_long), ("tv_nsec", ctypes.c_long)]
+
+
+class _Itimerspec(ctypes.Structure):
+    _fields_ = [("it_interval", _Timespec), ("it_value", _Timespec)]
+
+
+_CLOCK_MONOTONIC = 1
+_TFD_NONBLOCK = 0o4000
+_TFD_CLOEXEC = 0o2000000
+_TFD_TIMER_ABSTIME = 1
+_libc: ctypes.CDLL | None = None
+
+
+def _get_libc() -> ctypes.CDLL | None:
+    global _libc
+    if _libc is None:
+        name = ctypes.util.find_library("c")
+        if name is None:
+            return None
+        try:
+            lib = ctypes.CDLL(name, use_errno=True)
+            lib.timerfd_create.argtypes = [ctypes.c_int, ctypes.c_int]
+            lib.timerfd_settime.argtypes = [
+                ctypes.c_int,
+                ctypes.c_int,
+                ctypes.POINTER(_Itimerspec),
+                ctypes.c_void_p,
+            ]
+        except (OSError, AttributeError):
+            return None
+        _libc = lib
+    return _libc
+
+
+def timerfd_available() -> bool:
+    """True where the timerfd scheduler can run (Linux with a reachable libc)."""
+    return _get_libc() is not None
+
+
+def _ts(t: float) -> _Timespec:
+    sec = math.floor(t)
+    return _Timespec(int(sec), round((t - sec) * 1e9))
+
+
+class DeadlineScheduler:
+    """Calls ``tick(now, missed)`` at a fixed rate on the running loop.
+
+    ``now`` is ``time.monotonic()`` at the call; ``missed`` is how many deadlines passed
+    without a call since the previous one (0 normally). Lateness and missed ticks are in
+    :attr:`lateness` and :attr:`missed`.
+    """
+
+    def __init__(
+        self,
+        rate_hz: float,
+        tick: Callable[[float, int], None],
+        *,
+        method: Method = "timerfd",
+        spin_margin_s: float = 0.0015,
+    ) -> None:
+        if not rate_hz > 0:
+            raise ValueError("rate_hz must be > 0")
+        if method == "timerfd" and _get_libc() is None:
+            method = "hybrid"
+        self.period = 1.0 / rate_hz
+        self.tick = tick
+        self.method: Method = method
+        self.spin_margin = spin_margin_s
+        self.lateness = LatencyStats()
+        self.ticks = 0
+        self.missed = 0
+        self._task: asyncio.Task[None] | None = None
+        self._fd: int | None = None
+        self._t0 = 0.0
+        self._k = 0
+
+    def _deadline(self, k: int) -> float:
+        return self._t0 + k * self.period
+
+    def _fire(self, missed: int) -> None:
+        now = time.monotonic()
+        self.lateness.record(now - self._deadline(self._k))
+        self.ticks += 1
+        self.missed += missed
+        self.tick(now, missed)
+
+    # ---------------------------------------------------------------- timerfd
+    def _start_timerfd(self) -> None:
+        lib = _get_libc()
+        assert lib is not None
+        fd = lib.timerfd_create(_CLOCK_MONOTONIC, _TFD_NONBLOCK | _TFD_CLOEXEC)
+        if fd < 0:
+            raise OSError(ctypes.get_errno(), "timerfd_create failed")
+        self._t0 = time.monotonic() + self.period
+        spec = _Itimerspec(_ts(self.period), _ts(self._t0))
+        if lib.timerfd_settime(fd, _TFD_TIMER_ABSTIME, ctypes.byref(spec), None) != 0:
+            os.close(fd)
+            raise OSError(ctypes.get_errno(), "timerfd_settime failed")
+        self._fd = fd
+        self._k = 0
+        asyncio.get_running_loop().add_reader(fd, self._on_timerfd)
+
+    def _on_timerfd(self) -> None:
+        assert self._fd is not None
+        try:
+            data = os.read(self._fd, 8)
+        except BlockingIOError:
+            return
+        expirations = int.from_bytes(data, "little")
+        if expirations <= 0:
+            return
+        self._k += expirations - 1  # the deadline of this (latest) expiration
+        self._fire(expirations - 1)
+        self._k += 1
+
+    # ---------------------------------------------------------------- sleep / hybrid
+    async def _run_sleep(self) -> None:
+        self._t0 = time.monotonic() + self.period
+        self._k = 0
+        while True:
+            deadline = self._deadline(self._k)
+            now = time.monotonic()
+            if self.method == "hybrid":
+                wait = deadline - now - self.spin_margin
+                if wait > 0:
+                    await asyncio.sleep(wait)
+                while time.monotonic() < deadline:
+                    pass
+            else:
+                wait = deadline - now
+                if wait > 0:
+                    await asyncio.sleep(wait)
+            now = time.monotonic()
+            missed = max(0, int((now - deadline) / self.period))
+            self._k += missed
+            self._fire(missed)
+            self._k += 1
+
+    # ---------------------------------------------------------------- control
+    def start(self) -> None:
+        """Begin ticking (the first tick is one period from now)."""
+        if self.method == "timerfd":
+            self._start_timerfd()
+        else:
+            self._task = asyncio.get_running_loop().create_task(self._run_sleep())
+
+    async def stop(self) -> None:
+        if self._fd is not None:
+            with contextlib.suppress(Exception):
+                asyncio.get_running_loop().remove_reader(self._fd)
+            os.close(self._fd)
+            self._fd = None
+        if self._task is not None:
+            self._task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await self._task
+            self._task = None

@@ -1,0 +1,161 @@
+"""Vehicle state from LOCAL_POSITION_NED + ATTITUDE: the one place MAVLink units and frames
+become the controller's eta and nu.
+
+- eta = (x, y, yaw): LOCAL_POSITION_NED.x/.y [m] and ATTITUDE.yaw [rad], NED, no flips.
+- nu = (u, v, r): ``[u, v] = R(yaw)^T [vx, vy]`` with the measured yaw, ``r = yawspeed``.
+
+Each message is stamped with the local receive time (the sender's time_boot_ms is another
+clock). Messages with non-finite or implausible values are rejected and counted; so are
+messages whose time_boot_ms goes backwards, unless it jumps back by more than
+``reboot_jump_ms``, which is taken as a vehicle reboot (the counter ``reboots`` goes up and the
+new epoch is accepted). Sequence gaps are counted by the link codec.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from asvpilot.frames import earth_to_body
+
+__all__ = ["StateCounters", "VehicleState", "state_from_fields"]
+
+Vec3 = tuple[float, float, float]
+
+REBOOT_JUMP_MS = 5000
+
+
+def state_from_fields(
+    x: float, y: float, vx: float, vy: float, yaw: float, yawspeed: float
+) -> tuple[Vec3, Vec3]:
+    """(eta, nu) from the MAVLink fields (the conversion the service applies)."""
+    u, v = earth_to_body(yaw, vx, vy)
+    return (x, y, yaw), (u, v, yawspeed)
+
+
+@dataclass
+class StateCounters:
+    """What the state estimator accepted and refused."""
+
+    positions: int = 0
+    attitudes: int = 0
+    rejected: dict[str, int] = field(default_factory=dict)
+    reboots: int = 0
+
+    def reject(self, reason: str) -> None:
+        self.rejected[reason] = self.rejected.get(reason, 0) + 1
+
+
+class VehicleState:
+    """Latest validated pose and velocity, with receive times.
+
+    Parameters
+    ----------
+    max_speed, max_yaw_rate, max_position : float
+        Plausibility bounds; beyond them a message is rejected.
+    """
+
+    def __init__(
+        self, *, max_speed: float = 20.0, max_yaw_rate: float = 10.0, max_position: float = 1e5
+    ) -> None:
+        self.max_speed = max_speed
+        self.max_yaw_rate = max_yaw_rate
+        self.max_position = max_position
+        self.counters = StateCounters()
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget everything (after a vehicle reboot or link loss)."""
+        self.lp: tuple[float, float, float, float] | None = None  # x, y, vx, vy
+        self.att: tuple[float, float] | None = None  # yaw, yawspeed
+        self.lp_ms = -1
+        self.att_ms = -1
+        self.lp_rx = -math.inf
+        self.att_rx = -math.inf
+        self.version = 0
+        """Increments whenever a new complete state (both messages) is available."""
+        self._pair_ms = -1
+
+    def _time_ok(self, kind: str, ms: int, last: int) -> bool:
+        if last < 0 or ms > last:
+            return True
+        if ms == last:
+            self.counters.reject(f"{kind}: duplicate time_boot_ms")
+            return False
+        if last - ms > REBOOT_JUMP_MS:
+            self.counters.reboots += 1
+            self.reset()
+            return True
+        self.counters.reject(f"{kind}: time_boot_ms went backwards")
+        return False
+
+    def on_local_position(self, msg: Any, now: float) -> bool:
+        """Ingest LOCAL_POSITION_NED received at ``now`` (monotonic s); False if rejected."""
+        x, y, vx, vy = msg.x, msg.y, msg.vx, msg.vy
+        if not all(math.isfinite(z) for z in (x, y, vx, vy)):
+            self.counters.reject("local_position: non-finite")
+            return False
+        if abs(x) > self.max_position or abs(y) > self.max_position:
+            self.counters.reject("local_position: implausible position")
+            return False
+        if math.hypot(vx, vy) > self.max_speed:
+            self.counters.reject("local_position: implausible speed")
+            return False
+        if not self._time_ok("local_position", msg.time_boot_ms, self.lp_ms):
+            return False
+        self.lp = (x, y, vx, vy)
+        self.lp_ms = msg.time_boot_ms
+        self.lp_rx = now
+        self.counters.positions += 1
+        self._maybe_complete()
+        return True
+
+    def on_attitude(self, msg: Any, now: float) -> bool:
+        """Ingest ATTITUDE received at ``now``; False if rejected."""
+        yaw, r = msg.yaw, msg.yawspeed
+        if not (math.isfinite(yaw) and math.isfinite(r)):
+            self.counters.reject("attitude: non-finite")
+            return False
+        if abs(yaw) > math.pi + 1e-3:
+            self.counters.reject("attitude: yaw outside [-pi, pi]")
+            return False
+        if abs(r) > self.max_yaw_rate:
+            self.counters.reject("attitude: implausible yaw rate")
+            return False
+        if not self._time_ok("attitude", msg.time_boot_ms, self.att_ms):
+            return False
+        self.att = (yaw, r)
+        self.att_ms = msg.time_boot_ms
+        self.att_rx = now
+        self.counters.attitudes += 1
+        self._maybe_complete()
+        return True
+
+    def _maybe_complete(self) -> None:
+        if self.lp is None or self.att is None:
+            return
+        ms = max(self.lp_ms, self.att_ms)
+        if ms != self._pair_ms:
+            self._pair_ms = ms
+            self.version += 1
+
+    @property
+    def complete(self) -> bool:
+        return self.lp is not None and self.att is not None
+
+    def age(self, now: float) -> float:
+        """Seconds since the older of the two messages arrived (inf if none)."""
+        return now - min(self.lp_rx, self.att_rx)
+
+    @property
+    def time_ms(self) -> int:
+        """The vehicle's time of the current state (max of both stamps)."""
+        return max(self.lp_ms, self.att_ms)
+
+    def eta_nu(self) -> tuple[Vec3, Vec3]:
+        """Current (eta, nu); call only when :attr:`complete`."""
+        assert self.lp is not None and self.att is not None
+        x, y, vx, vy = self.lp
+        yaw, r = self.att
+        return state_from_fields(x, y, vx, vy, yaw, r)
