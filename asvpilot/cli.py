@@ -152,22 +152,20 @@ async def _run(cfg: Any, console: Console, dashboard: bool) -> int:
 
         from asvpilot.service.dashboard import render
 
-        async def refresh(live: Live) -> None:
-            while True:
-                live.update(render(svc.snapshot()))
-                await asyncio.sleep(0.25)
-
+        # rich renders in its own thread (a frame costs ~6 ms of CPU, and the terminal write
+        # may block); a short GIL switch interval lets the control loop take the GIL back
+        # within ~0.5 ms instead of the default 5 ms.
+        sys.setswitchinterval(0.0005)
         with Live(
-            render(svc.snapshot()), console=console, refresh_per_second=4, transient=False
+            console=console,
+            refresh_per_second=4,
+            transient=False,
+            get_renderable=lambda: render(svc.snapshot()),
         ) as live:
-            task = asyncio.create_task(refresh(live))
             try:
                 code = await svc.run()
             finally:
-                task.cancel()
-                with contextlib.suppress(asyncio.CancelledError):
-                    await task
-                live.update(render(svc.snapshot()))
+                live.refresh()
     else:
 
         async def status() -> None:

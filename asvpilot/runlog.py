@@ -74,7 +74,7 @@ class CsvLog:
 
     def append(self, row: tuple[float, ...]) -> None:
         self.rows.append(row)
-        self._w.writerow([f"{x:.9g}" for x in row])
+        self._w.writerow([f"{x:.12g}" for x in row])
         now = time.monotonic()
         if now - self._last_flush > self._flush_s:
             self._fh.flush()

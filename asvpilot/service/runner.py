@@ -160,6 +160,7 @@ class Service:
         self.tlog: TlogWriter | None = None
         self._tasks: list[asyncio.Task[None]] = []
         self.cpu_start = 0.0
+        self.after_tick: Callable[[float], None] | None = None
 
     # ------------------------------------------------------------------ sending
     def send(self, msg: Any) -> None:
@@ -356,6 +357,10 @@ class Service:
         """Fixed-rate tick from the scheduler."""
         self._housekeeping(now)
         self._step(now)
+        if self.after_tick is not None:
+            # Slow work (the dashboard) runs right after a step, as far from the next
+            # deadline as possible, so that it does not make ticks late.
+            self.after_tick(now)
 
     def _step(self, now: float) -> None:
         self._update_safety(now)

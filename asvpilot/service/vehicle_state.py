@@ -74,8 +74,11 @@ class VehicleState:
         self.lp_rx = -math.inf
         self.att_rx = -math.inf
         self.version = 0
-        """Increments whenever a new complete state (both messages) is available."""
-        self._pair_ms = -1
+        """Increments each time both messages have been updated since the last increment
+        (a lockstep SITL sends them as a pair; this never mixes a new position with the
+        previous attitude)."""
+        self._lp_new = False
+        self._att_new = False
 
     def _time_ok(self, kind: str, ms: int, last: int) -> bool:
         if last < 0 or ms > last:
@@ -108,6 +111,7 @@ class VehicleState:
         self.lp_ms = msg.time_boot_ms
         self.lp_rx = now
         self.counters.positions += 1
+        self._lp_new = True
         self._maybe_complete()
         return True
 
@@ -129,15 +133,13 @@ class VehicleState:
         self.att_ms = msg.time_boot_ms
         self.att_rx = now
         self.counters.attitudes += 1
+        self._att_new = True
         self._maybe_complete()
         return True
 
     def _maybe_complete(self) -> None:
-        if self.lp is None or self.att is None:
-            return
-        ms = max(self.lp_ms, self.att_ms)
-        if ms != self._pair_ms:
-            self._pair_ms = ms
+        if self._lp_new and self._att_new:
+            self._lp_new = self._att_new = False
             self.version += 1
 
     @property

@@ -110,6 +110,29 @@ def _parser() -> argparse.ArgumentParser:
         help="set a vehicle parameter at start (e.g. RC_OVERRIDE_TIME=0.5)",
     )
     sitl.add_argument("--quiet", action="store_true", help="no log lines")
+
+    demo = sub.add_parser(
+        "demo",
+        help="the whole loop live: SITL in the background, the asvpilot service in front",
+        description="Start the SITL on a free loopback UDP port, run the asvpilot service "
+        "against it (dashboard on a terminal) for --duration seconds of tracking, print the "
+        "summary, stop both.",
+    )
+    demo.add_argument(
+        "--scenario",
+        default=None,
+        metavar="FILE",
+        help="plant/scenario for the SITL (default realistic-circle)",
+    )
+    demo.add_argument(
+        "--service-config",
+        default=None,
+        metavar="FILE",
+        help="service YAML (default config/service.yaml)",
+    )
+    demo.add_argument("--duration", type=float, default=60.0, help="seconds of tracking")
+    demo.add_argument("--no-dashboard", action="store_true", help="plain log lines")
+    demo.add_argument("--run-dir", default=None, help="service run directory")
     return p
 
 
@@ -254,6 +277,58 @@ def cmd_sitl(args: argparse.Namespace) -> int:
     return asyncio.run(run_sitl(opts))
 
 
+def cmd_demo(args: argparse.Namespace) -> int:
+    import socket
+    import subprocess
+
+    from asvpilot.cli import main as service_main
+
+    root = Path(__file__).resolve().parents[2]
+    scenario = args.scenario or str(root / "config" / "scenarios" / "realistic-circle.yaml")
+    service_cfg = args.service_config or str(root / "config" / "service.yaml")
+    for p in (scenario, service_cfg):
+        if not Path(p).exists():
+            raise ConfigError(p, "", "an existing file (file not found)")
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    sitl = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "asvpilot_sim.cli",
+            "sitl",
+            "--config",
+            scenario,
+            "--quiet",
+            "--out",
+            f"udpout:127.0.0.1:{port}",
+        ]
+    )
+    try:
+        argv = [
+            "--connect",
+            f"udp:127.0.0.1:{port}",
+            "--config",
+            service_cfg,
+            "--arm",
+            "--set-manual",
+            "--duration",
+            str(args.duration),
+        ]
+        if args.no_dashboard:
+            argv.append("--no-dashboard")
+        if args.run_dir:
+            argv += ["--run-dir", args.run_dir]
+        return service_main(argv)
+    finally:
+        sitl.terminate()
+        try:
+            sitl.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            sitl.kill()
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     console = Console()
@@ -263,6 +338,8 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_run(args, console)
         if args.command == "sitl":
             return cmd_sitl(args)
+        if args.command == "demo":
+            return cmd_demo(args)
     except ConfigError as exc:
         err.print(f"[red]error:[/red] {escape(str(exc))}", highlight=False)
         return EXIT_USAGE

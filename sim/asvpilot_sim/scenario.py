@@ -36,6 +36,8 @@ from asvpilot_sim.disturbance import (
 from asvpilot_sim.plant import Cybership2, DivergenceError
 from asvpilot_sim.sitl.config import SitlConfig
 
+Vec3 = tuple[float, float, float]
+
 __all__ = [
     "COLUMNS",
     "ActuatorLimitsConfig",
@@ -219,12 +221,19 @@ def run_controller(
     ctl_cfg: ControllerConfig,
     *,
     progress: Callable[[float], None] | None = None,
+    measure: Callable[[Vec3, Vec3], tuple[Vec3, Vec3]] | None = None,
+    actuate: Callable[[Vec3], Vec3] | None = None,
 ) -> RunLog:
     """Run one controller of a scenario from the initial state to the end (or divergence).
 
     The controller is stepped at ``control_rate_hz`` with ``dt = 1/control_rate_hz``; the
     reference is evaluated at the step's time; the plant holds the (saturated) force over
     the period. A row is logged at every control step, before the force is applied.
+
+    ``measure`` maps the true (eta, nu) to what the controller sees, ``actuate`` the
+    controller's force to what reaches the plant: with the MAVLink round trip of
+    :func:`asvpilot_sim.equivalence.mavlink_measure` / ``..._actuate`` this run computes what
+    the service computes against the lockstep SITL.
     """
     plant = build_plant(cfg)
     sat = cfg.saturation
@@ -243,8 +252,9 @@ def run_controller(
         eta = plant.eta
         nu = plant.nu
         ref = traj.reference(t)
-        rep = ctl.step(eta, nu, ref, dt)
-        tau = rep.tau
+        seen_eta, seen_nu = (eta, nu) if measure is None else measure(eta, nu)
+        rep = ctl.step(seen_eta, seen_nu, ref, dt)
+        tau = rep.tau if actuate is None else actuate(rep.tau)
         append(
             (
                 t,
@@ -326,7 +336,7 @@ def write_outputs(out_dir: Path, logs: list[RunLog], cfg: ScenarioConfig) -> dic
         with open(out_dir / f"{log.controller}.csv", "w", newline="") as fh:
             wr = csv.writer(fh)
             wr.writerow(COLUMNS)
-            wr.writerows([f"{x:.9g}" for x in row] for row in log.data.tolist())
+            wr.writerows([f"{x:.12g}" for x in row] for row in log.data.tolist())
         all_metrics[log.controller] = metrics(log, cfg)
     (out_dir / "metrics.json").write_text(json.dumps(all_metrics, indent=2) + "\n")
     return all_metrics

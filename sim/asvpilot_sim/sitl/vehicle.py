@@ -34,6 +34,7 @@ from typing import Any, ClassVar
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from asvpilot.frames import body_to_earth
 from asvpilot.link.codec import LinkCounters, MavCodec
 from asvpilot.link.setpoint import (
     MANUAL_INVALID,
@@ -216,9 +217,7 @@ class SitlVehicle:
     def state_messages(self, t: float) -> tuple[Any, Any]:
         """LOCAL_POSITION_NED and ATTITUDE for sim time ``t``."""
         p = self.plant
-        c, s = math.cos(p.psi), math.sin(p.psi)
-        vn = c * p.u - s * p.v
-        ve = s * p.u + c * p.v
+        vn, ve = body_to_earth(p.psi, p.u, p.v)
         ms = self._boot_ms(t)
         return (
             mavlink.MAVLink_local_position_ned_message(ms, p.x, p.y, 0.0, vn, ve, 0.0),
@@ -230,9 +229,7 @@ class SitlVehicle:
         o = self.cfg.origin
         lat = o.lat_deg + math.degrees(p.x / EARTH_RADIUS_M)
         lon = o.lon_deg + math.degrees(p.y / (EARTH_RADIUS_M * math.cos(math.radians(o.lat_deg))))
-        c, s = math.cos(p.psi), math.sin(p.psi)
-        vn = c * p.u - s * p.v
-        ve = s * p.u + c * p.v
+        vn, ve = body_to_earth(p.psi, p.u, p.v)
         hdg = round(math.degrees(p.psi) * 100.0) % 36000
         return mavlink.MAVLink_global_position_int_message(
             self._boot_ms(t),

@@ -1,0 +1,43 @@
+# Field deployment example: companion computer wired to the autopilot's TELEM2 UART.
+# ArduPilot side: SERIAL2_PROTOCOL=2 (MAVLink 2), SERIAL2_BAUD=921, SYSID_MYGCS=255 (or set
+# link.sysid to the GCS id you use), FRAME_CLASS=2 (boat) with an omni motor layout,
+# PILOT_STEER_TYPE=3, RC_OVERRIDE_TIME as your failsafe, RCMAP_THROTTLE/ROLL/YAW matching
+# encoder.rc_channels below. See docs/service.md.
+link:
+  connect: /dev/ttyAMA0:921600
+  sysid: 255
+  compid: 191
+  vehicle_sysid: 1
+  vehicle_compid: 1
+  signing_key_file: /etc/asvpilot/signing.key   # same key as the autopilot; never logged
+  stream_hz: 25.0
+control:
+  rate_hz: 25.0
+  schedule: fixed
+  trajectory_start: relative       # run the pattern from wherever the boat is when armed
+  restart_on_resume: true
+  trajectory:
+    type: lawnmower
+    leg_length: 30.0
+    spacing: 8.0
+    legs: 4
+    speed: 0.4
+    blend_time: 10.0
+  controller:
+    type: nn
+    name: nn
+    nu_max: [0.8, 0.4, 0.3]
+    learning_law: sigma
+    sigma: 0.001
+encoder:
+  type: rc_override
+  force_max: [8.0, 4.0, 2.5]
+safety:
+  stale_timeout_s: 0.5
+  heartbeat_timeout_s: 3.0
+  vehicle_timeout_s: 120.0
+  arm: false
+  set_manual: false
+log:
+  run_dir: /var/lib/asvpilot/runs
+  tlog: true
