@@ -295,10 +295,16 @@ def _convert(tp: Any, value: Any, ctx: _Ctx, meta: Mapping[str, Any]) -> Any:
             out[k] = _convert(val_t, v, ctx.child(k), meta)
         return out
     if dataclasses.is_dataclass(tp):
-        if _discriminator(tp) is not None:
+        if _discriminator(tp) is not None and _type_required(tp):
             return _convert_tagged([tp], value, ctx)
         return _load(tp, value, ctx)
     raise TypeError(f"config type {tp!r} at {ctx.key} is not supported")  # programming error
+
+
+def _type_required(cls: Any) -> bool:
+    """A tagged config class whose ``type`` has a default may omit it."""
+    f = next(f for f in dataclasses.fields(cls) if f.name == "type")
+    return f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
 
 
 def _convert_tagged(classes: list[Any], value: Any, ctx: _Ctx) -> Any:

@@ -30,9 +30,13 @@ class ServiceProc:
     """``asvpilot`` as a subprocess (plain log lines)."""
 
     def __init__(self, args: list[str]) -> None:
-        self.proc = subprocess.Popen([sys.executable, "-m", "asvpilot.cli", "--no-dashboard",
-                                      *args], cwd=ROOT, stdout=subprocess.PIPE,
-                                     stderr=subprocess.PIPE, text=True)
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "asvpilot.cli", "--no-dashboard", *args],
+            cwd=ROOT,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         self.output = ""
         self.errors = ""
 

@@ -10,7 +10,7 @@ import pytest
 
 from asvpilot.runlog import COLUMNS
 from asvpilot_sim.equivalence import mavlink_actuate_for, mavlink_measure
-from asvpilot_sim.scenario import load_scenario, metrics, run_controller
+from asvpilot_sim.scenario import load_scenario, run_controller
 
 from ..sitl.helpers import ROOT, free_udp_port, sitl
 from .helpers import ServiceProc, service_config
@@ -35,22 +35,38 @@ def test_lockstep_service_computes_what_the_core_computes(tmp_path: Path) -> Non
     port = free_udp_port()
     cfg = service_config(
         tmp_path,
-        control={"schedule": "on_state", "rate_hz": scen.control_rate_hz,
-                 "controller": {"type": "nn", "name": "nn", "nu_max": list(nn.nu_max),
-                                "anti_windup": "off", "K_c": list(nn.K_c), "k": list(nn.k),
-                                "K_d": list(nn.K_d), "eps": nn.eps, "robust": "tanh"}},
+        control={
+            "schedule": "on_state",
+            "rate_hz": scen.control_rate_hz,
+            "controller": {
+                "type": "nn",
+                "name": "nn",
+                "nu_max": list(nn.nu_max),
+                "anti_windup": "off",
+                "K_c": list(nn.K_c),
+                "k": list(nn.k),
+                "K_d": list(nn.K_d),
+                "eps": nn.eps,
+                "robust": "tanh",
+            },
+        },
         encoder={"type": "actuator_control", "force_max": [8.0, 4.0, 2.5]},
         safety={"arm": True, "set_manual": True},
         log={"run_dir": str(tmp_path / "runs"), "tlog": False},
     )
-    svc = ServiceProc(["--connect", f"udp:127.0.0.1:{port}", "--config", str(cfg),
-                       "--duration", str(duration)])
+    svc = ServiceProc(
+        ["--connect", f"udp:127.0.0.1:{port}", "--config", str(cfg), "--duration", str(duration)]
+    )
     svc.wait_ready()  # listening before the SITL publishes its first state
     with sitl(["--config", str(SCENARIO), "--lockstep", "--out", f"udpout:127.0.0.1:{port}"]):
         assert svc.wait(timeout=120) == 0, svc.errors + svc.output
     live, _ = _run_dir_csv(tmp_path / "runs")
-    off = run_controller(scen.__class__(**{**scen.__dict__, "duration": duration}), nn,
-                         measure=mavlink_measure, actuate=mavlink_actuate_for((8.0, 4.0, 2.5)))
+    off = run_controller(
+        scen.__class__(**{**scen.__dict__, "duration": duration}),
+        nn,
+        measure=mavlink_measure,
+        actuate=mavlink_actuate_for((8.0, 4.0, 2.5)),
+    )
     n = min(len(live), len(off.data))
     assert n >= int(duration * scen.control_rate_hz)  # every step is there
     cols = [COLUMNS.index(c) for c in ("t", "tau_cmd_u", "tau_cmd_v", "tau_cmd_r", "w_norm")]
@@ -63,27 +79,42 @@ def test_lockstep_service_computes_what_the_core_computes(tmp_path: Path) -> Non
     print(f"lockstep equivalence over {n} steps: commands {diff_cmd:.2e}, pose {diff_pose:.2e}")
 
 
+def _rms(data: np.ndarray, t0: float, t1: float) -> float:
+    t = data[:, 0]
+    sel = (t >= t0) & (t <= t1)
+    e = data[sel][:, [COLUMNS.index(c) for c in ("e_x", "e_y", "e_psi")]]
+    return float(np.sqrt(np.mean(np.sum(e**2, axis=1))))
+
+
 @pytest.mark.slow
 def test_realtime_loop_tracks_like_the_offline_runner(tmp_path: Path) -> None:
-    """SITL in real time + service at 50 Hz on realistic-circle for 70 s: steady-state RMS
-    within 2x of the offline runner's for the same time window."""
-    duration = 70.0
+    """SITL in real time + service at 50 Hz on realistic-circle for 100 s: steady-state RMS
+    (60-100 s, after the ~50 s approach) within 2x of the offline runner's."""
+    duration, window = 100.0, (60.0, 100.0)
     port = free_udp_port()
-    cfg = service_config(tmp_path, safety={"arm": True, "set_manual": True},
-                         log={"run_dir": str(tmp_path / "runs"), "tlog": True})
-    svc = ServiceProc(["--connect", f"udp:127.0.0.1:{port}", "--config", str(cfg),
-                       "--duration", str(duration)])
+    cfg = service_config(
+        tmp_path,
+        safety={"arm": True, "set_manual": True},
+        log={"run_dir": str(tmp_path / "runs"), "tlog": True},
+    )
+    svc = ServiceProc(
+        ["--connect", f"udp:127.0.0.1:{port}", "--config", str(cfg), "--duration", str(duration)]
+    )
     svc.wait_ready()
     with sitl(["--config", str(SCENARIO), "--out", f"udpout:127.0.0.1:{port}"]):
         assert svc.wait(timeout=duration + 60) == 0, svc.errors + svc.output
-    _, m = _run_dir_csv(tmp_path / "runs")
+    data, m = _run_dir_csv(tmp_path / "runs")
     live = m["nn"]
     scen = load_scenario(SCENARIO)
     off_cfg = scen.__class__(**{**scen.__dict__, "duration": duration, "control_rate_hz": 50.0})
     ctl = next(c for c in scen.controllers if c.name == "nn_antiwindup")  # as config/service.yaml
-    off = metrics(run_controller(off_cfg, ctl), off_cfg)
-    assert live["rms_error_norm_ss"] <= 2.0 * off["rms_error_norm_ss"], (live, off)
+    off = run_controller(off_cfg, ctl)
+    rms_live, rms_off = _rms(data, *window), _rms(off.data, *window)
+    assert rms_live <= 2.0 * rms_off, (rms_live, rms_off)
     assert max(live["max_abs_tau"]) <= 8.0 + 1e-9
     assert live["service"]["lateness_ms"]["missed"] <= 0.01 * live["service"]["steps"]
-    print(f"real-time loop: RMS {live['rms_error_norm_ss']:.4f} m vs offline "
-          f"{off['rms_error_norm_ss']:.4f} m over {live['ss_window']}")
+    assert live["service"]["rx_malformed"] == 0 and live["service"]["rx_lost"] == 0
+    print(
+        f"real-time loop: RMS {rms_live:.4f} m vs offline {rms_off:.4f} m over {window} s; "
+        f"lateness {live['service']['lateness_ms']}"
+    )

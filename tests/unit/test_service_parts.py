@@ -1,0 +1,174 @@
+"""Service building blocks: encoders (golden bytes), vehicle state, safety machine, config,
+and the deadline scheduler's accounting."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import math
+from pathlib import Path
+from types import SimpleNamespace
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from asvpilot.config import ConfigError
+from asvpilot.link.codec import MavCodec
+from asvpilot.service.config import EncoderConfig, ServiceConfig, load_service_config
+from asvpilot.service.encoder import Encoder
+from asvpilot.service.safety import SafetyMachine, ServiceState
+from asvpilot.service.scheduler import DeadlineScheduler, LatencyStats
+from asvpilot.service.vehicle_state import VehicleState
+
+from ..conftest import ROOT
+
+GOLDEN = json.loads((ROOT / "tests" / "golden" / "encoders.json").read_text())
+
+
+@pytest.mark.parametrize("case", GOLDEN["cases"], ids=lambda c: f"{c['encoder']}{c['tau']}")
+def test_encoder_golden_bytes(case: dict) -> None:  # type: ignore[type-arg]
+    enc = Encoder(EncoderConfig(type=case["encoder"], force_max=(8.0, 4.0, 2.5)),
+                  target_sysid=1, target_compid=1, clock_us=lambda: 123456789)
+    codec = MavCodec(sysid=255, compid=191)
+    assert codec.pack(enc.encode(tuple(case["tau"]))).hex() == case["hex"]
+
+
+def test_golden_bytes_decode_to_documented_fields() -> None:
+    rx = MavCodec(sysid=1, compid=1)
+    (rc,) = rx.feed(bytes.fromhex(GOLDEN["cases"][0]["hex"]))
+    assert (rc.chan1_raw, rc.chan3_raw, rc.chan4_raw, rc.chan2_raw) == (1750, 1750, 1250, 65535)
+    assert rc.get_srcSystem() == 255 and rc.target_system == 1
+    (mc,) = rx.feed(bytes.fromhex(GOLDEN["cases"][2]["hex"]))
+    assert (mc.x, mc.y, mc.z, mc.r) == (250, 1000, 32767, -1000)
+
+
+def test_encoder_never_emits_non_finite() -> None:
+    enc = Encoder(EncoderConfig(type="actuator_control"), target_sysid=1, target_compid=1)
+    msg = enc.encode((math.nan, math.inf, -math.inf))
+    assert all(math.isfinite(c) for c in msg.controls)
+    assert list(msg.controls[2:5]) == [0.0, 0.0, 0.0]
+
+
+def _lp(ms: int, x: float = 1.0, y: float = 2.0, vx: float = 0.5, vy: float = 0.0) -> object:
+    return SimpleNamespace(time_boot_ms=ms, x=x, y=y, vx=vx, vy=vy)
+
+
+def _att(ms: int, yaw: float = math.pi / 2, r: float = 0.1) -> object:
+    return SimpleNamespace(time_boot_ms=ms, yaw=yaw, yawspeed=r)
+
+
+def test_vehicle_state_conversion_and_pairs() -> None:
+    vs = VehicleState()
+    assert vs.on_local_position(_lp(100), 1.0)
+    assert vs.version == 0  # a pose alone is not a state
+    assert vs.on_attitude(_att(100), 1.001)
+    assert vs.version == 1
+    eta, nu = vs.eta_nu()
+    assert eta == (1.0, 2.0, math.pi / 2)
+    # heading east, moving north at 0.5 m/s: that is 0.5 m/s to port (v = -0.5)
+    assert nu[0] == pytest.approx(0.0, abs=1e-12) and nu[1] == pytest.approx(-0.5)
+    assert nu[2] == 0.1
+    assert vs.age(1.5) == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize(
+    ("msg", "reason"),
+    [
+        (_lp(200, x=math.nan), "local_position: non-finite"),
+        (_lp(200, vx=math.inf), "local_position: non-finite"),
+        (_lp(200, x=1e9), "local_position: implausible position"),
+        (_lp(200, vx=99.0), "local_position: implausible speed"),
+        (_lp(50), "local_position: time_boot_ms went backwards"),
+        (_lp(100), "local_position: duplicate time_boot_ms"),
+    ],
+)
+def test_vehicle_state_rejects_bad_positions(msg: object, reason: str) -> None:
+    vs = VehicleState()
+    vs.on_local_position(_lp(100), 0.0)
+    assert not vs.on_local_position(msg, 0.1)
+    assert vs.counters.rejected == {reason: 1}
+    assert vs.lp == (1.0, 2.0, 0.5, 0.0)  # the last good one is kept
+
+
+def test_vehicle_state_rejects_bad_attitude_and_accepts_reboot() -> None:
+    vs = VehicleState()
+    assert not vs.on_attitude(_att(100, yaw=4.0), 0.0)
+    assert not vs.on_attitude(_att(100, r=math.nan), 0.0)
+    assert not vs.on_attitude(_att(100, r=50.0), 0.0)
+    assert vs.on_attitude(_att(100_000), 0.0)
+    assert vs.on_attitude(_att(10), 1.0)  # back by > 5 s: a reboot, new epoch
+    assert vs.counters.reboots == 1 and vs.att_ms == 10
+
+
+def test_safety_machine_logs_and_refuses_illegal_moves() -> None:
+    lines: list[str] = []
+    sm = SafetyMachine(log=lines.append)
+    assert sm.to(ServiceState.READY, "heartbeat", now=1.0)
+    assert sm.to(ServiceState.TRACKING, "armed", now=2.0)
+    assert not sm.to(ServiceState.TRACKING, "again")  # no change, not logged
+    with pytest.raises(ValueError, match="tracking -> ready"):
+        sm.to(ServiceState.READY, "nope")
+    assert sm.to(ServiceState.FAILSAFE, "pose stale (0.6 s)", now=3.0)
+    assert sm.to(ServiceState.STOPPED, "signal", now=4.0)
+    with pytest.raises(ValueError):
+        sm.to(ServiceState.TRACKING, "after stop")
+    assert [t.new for t in sm.history] == [ServiceState.READY, ServiceState.TRACKING,
+                                           ServiceState.FAILSAFE, ServiceState.STOPPED]
+    assert lines[2] == "state tracking -> failsafe: pose stale (0.6 s)"
+
+
+def test_service_config_files_load_and_errors_name_key(tmp_path: Path) -> None:
+    for name in ("service.yaml", "service-serial.yaml"):
+        cfg = load_service_config(ROOT / "config" / name)
+        assert isinstance(cfg, ServiceConfig)
+    bad = tmp_path / "s.yaml"
+    bad.write_text("link:\n  connect: udp:1.2.3.4\n")
+    with pytest.raises(ConfigError) as info:
+        load_service_config(bad)
+    assert info.value.key == "link.connect" and str(bad) in str(info.value)
+    bad.write_text("control:\n  rate_hz: 5000\n")
+    with pytest.raises(ConfigError, match=r"control.rate_hz: expected a number > 0 and <= 1000"):
+        load_service_config(bad)
+    bad.write_text("encoder:\n  force_max: [8, 0, 1]\n")
+    with pytest.raises(ConfigError, match="force_max must be > 0"):
+        load_service_config(bad)
+
+
+def test_latency_stats() -> None:
+    s = LatencyStats(size=100)
+    for i in range(1000):
+        s.record(i / 1000)
+    assert s.count == 1000 and len(s.samples) == 100  # bounded memory
+    assert s.p50 == pytest.approx(0.95, abs=0.002) and s.max == 0.999
+
+
+@pytest.mark.parametrize("method", ["timerfd", "hybrid", "sleep"])
+def test_scheduler_counts_missed_ticks_and_keeps_its_grid(method: str) -> None:
+    """A callback that blocks for 3.5 periods makes the scheduler skip (and count) the
+    deadlines it could not meet, then continue on the original deadline grid."""
+    import time
+
+    period = 0.02
+    calls: list[tuple[float, int]] = []
+
+    def tick(now: float, missed: int) -> None:
+        calls.append((now, missed))
+        if len(calls) == 5:
+            time.sleep(3.5 * period)
+
+    async def main() -> DeadlineScheduler:
+        s = DeadlineScheduler(1 / period, tick, method=method)  # type: ignore[arg-type]
+        s.start()
+        await asyncio.sleep(0.4)
+        await s.stop()
+        return s
+
+    s = asyncio.run(main())
+    # 70 ms of stall covers deadlines k+1..k+3: the late call serves k+3, k+1 and k+2 are missed
+    assert s.missed == sum(m for _, m in calls)
+    assert 2 <= calls[5][1] <= 3  # the tick after the stall reports the skipped deadlines
+    assert all(m == 0 for _, m in calls[6:])
+    t0 = s._t0
+    for now, _ in calls[6:]:  # still on the grid t0 + k period (no drift after the stall)
+        phase = ((now - t0) / period) % 1.0
+        assert phase < 0.5
