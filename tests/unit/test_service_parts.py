@@ -10,7 +10,6 @@ from pathlib import Path
 from types import SimpleNamespace
 
 import pytest
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from asvpilot.config import ConfigError
 from asvpilot.link.codec import MavCodec
@@ -27,8 +26,12 @@ GOLDEN = json.loads((ROOT / "tests" / "golden" / "encoders.json").read_text())
 
 @pytest.mark.parametrize("case", GOLDEN["cases"], ids=lambda c: f"{c['encoder']}{c['tau']}")
 def test_encoder_golden_bytes(case: dict) -> None:  # type: ignore[type-arg]
-    enc = Encoder(EncoderConfig(type=case["encoder"], force_max=(8.0, 4.0, 2.5)),
-                  target_sysid=1, target_compid=1, clock_us=lambda: 123456789)
+    enc = Encoder(
+        EncoderConfig(type=case["encoder"], force_max=(8.0, 4.0, 2.5)),
+        target_sysid=1,
+        target_compid=1,
+        clock_us=lambda: 123456789,
+    )
     codec = MavCodec(sysid=255, compid=191)
     assert codec.pack(enc.encode(tuple(case["tau"]))).hex() == case["hex"]
 
@@ -112,8 +115,12 @@ def test_safety_machine_logs_and_refuses_illegal_moves() -> None:
     assert sm.to(ServiceState.STOPPED, "signal", now=4.0)
     with pytest.raises(ValueError):
         sm.to(ServiceState.TRACKING, "after stop")
-    assert [t.new for t in sm.history] == [ServiceState.READY, ServiceState.TRACKING,
-                                           ServiceState.FAILSAFE, ServiceState.STOPPED]
+    assert [t.new for t in sm.history] == [
+        ServiceState.READY,
+        ServiceState.TRACKING,
+        ServiceState.FAILSAFE,
+        ServiceState.STOPPED,
+    ]
     assert lines[2] == "state tracking -> failsafe: pose stale (0.6 s)"
 
 
