@@ -13,6 +13,10 @@ are shared and noisy: compare within a run, not across days):
   one after the other, in this process).
 - ``sitl_lockstep``: a 300 s lockstep SITL run at 50 Hz exchanged over loopback UDP with the
   scripted client of ``tools/lockstep_client.py``, as a multiple of real time.
+- ``scheduler``: lateness p50/p99/max and missed ticks of the service's deadline scheduler
+  (timerfd) beside plain ``asyncio.sleep`` and sleep-then-spin, at 50/100/500 Hz, with CPU.
+- ``service``: the service at 50 Hz against the real-time SITL for 30 s: CPU share of one
+  core, loop lateness, state->setpoint latency; and that latency in the on_state schedule.
 """
 
 from __future__ import annotations
@@ -164,6 +168,125 @@ def bench_sitl_lockstep(duration: float = 300.0) -> dict[str, Any]:
     }
 
 
+def bench_scheduler(seconds: float) -> dict[str, Any]:
+    """Lateness p50/p99 and missed ticks of the deadline scheduler beside plain asyncio.sleep
+    (and the sleep-then-spin hybrid), at 50/100/500 Hz, with the process CPU share."""
+    import asyncio
+    import resource
+
+    from asvpilot.service.scheduler import DeadlineScheduler
+
+    def cpu() -> float:
+        r = resource.getrusage(resource.RUSAGE_SELF)
+        return r.ru_utime + r.ru_stime
+
+    async def one(method: str, hz: float) -> dict[str, float]:
+        s = DeadlineScheduler(hz, lambda now, missed: None, method=method)  # type: ignore[arg-type]
+        c0, w0 = cpu(), time.monotonic()
+        s.start()
+        await asyncio.sleep(seconds)
+        await s.stop()
+        c1, w1 = cpu(), time.monotonic()
+        total = s.ticks + s.missed
+        return {
+            "p50_ms": s.lateness.p50 * 1e3,
+            "p99_ms": s.lateness.p99 * 1e3,
+            "max_ms": s.lateness.max * 1e3,
+            "missed": s.missed,
+            "deadlines": total,
+            "missed_pct": 100.0 * s.missed / max(1, total),
+            "cpu_pct": 100.0 * (c1 - c0) / (w1 - w0),
+        }
+
+    async def run_all() -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for hz in (50.0, 100.0, 500.0):
+            out[f"{hz:g}Hz"] = {m: await one(m, hz) for m in ("timerfd", "sleep", "hybrid")}
+        return out
+
+    return asyncio.run(run_all())
+
+
+def bench_service(seconds: float) -> dict[str, Any]:
+    """The service at 50 Hz against the real-time SITL for ``seconds`` of tracking: CPU use,
+    loop lateness, state->setpoint latency (fixed schedule); then the same latency with the
+    on_state schedule against the lockstep SITL (pure processing, no waiting for a tick)."""
+    import socket
+    import subprocess
+    import tempfile
+
+    import yaml
+
+    def port() -> int:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            s.bind(("127.0.0.1", 0))
+            return int(s.getsockname()[1])
+
+    def run(schedule: str, lockstep: bool, duration: float) -> dict[str, Any]:
+        p = port()
+        with tempfile.TemporaryDirectory() as tmp:
+            cfg = yaml.safe_load((ROOT / "config" / "service.yaml").read_text())
+            cfg["control"]["schedule"] = schedule
+            cfg["safety"].update(arm=True, set_manual=True)
+            cfg["log"] = {"run_dir": tmp, "tlog": True}
+            path = Path(tmp) / "svc.yaml"
+            path.write_text(yaml.safe_dump(cfg))
+            svc = subprocess.Popen(
+                [
+                    sys.executable,
+                    "-m",
+                    "asvpilot.cli",
+                    "--no-dashboard",
+                    "--config",
+                    str(path),
+                    "--connect",
+                    f"udp:127.0.0.1:{p}",
+                    "--duration",
+                    str(duration),
+                ],
+                cwd=ROOT,
+                stdout=subprocess.PIPE,
+                text=True,
+            )
+            assert svc.stdout is not None
+            svc.stdout.readline()  # started: its socket is open
+            sitl_cmd = [
+                sys.executable,
+                "-m",
+                "asvpilot_sim.cli",
+                "sitl",
+                "--quiet",
+                "--config",
+                str(SCENARIOS / "realistic-circle.yaml"),
+                "--out",
+                f"udpout:127.0.0.1:{p}",
+            ] + (["--lockstep"] if lockstep else [])
+            sitl = subprocess.Popen(sitl_cmd, cwd=ROOT)
+            try:
+                svc.communicate(timeout=duration + 120)
+            finally:
+                sitl.terminate()
+                sitl.wait(timeout=10)
+            (run_dir,) = [d for d in Path(tmp).iterdir() if d.is_dir()]
+            m: dict[str, Any] = json.loads((run_dir / "metrics.json").read_text())["nn"]["service"]
+        return m
+
+    fixed = run("fixed", False, seconds)
+    on_state = run("on_state", True, 60.0)
+    return {
+        "fixed_50Hz_realtime": {
+            "tracking_s": seconds,
+            "cpu_pct_of_one_core": 100.0 * fixed["cpu_s"] / seconds,
+            "lateness_ms": fixed["lateness_ms"],
+            "state_to_setpoint_ms": fixed["state_to_setpoint_ms"],
+        },
+        "on_state_lockstep": {
+            "state_to_setpoint_ms": on_state["state_to_setpoint_ms"],
+            "steps": on_state["steps"],
+        },
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="fewer repetitions (smoke run)")
@@ -180,6 +303,8 @@ def main(argv: list[str] | None = None) -> int:
         "rk4_step_us": bench_rk4(number * 5, repeat),
         "paper_circle_run_s": None if args.quick else bench_paper_circle(),
         "sitl_lockstep": bench_sitl_lockstep(20.0 if args.quick else 300.0),
+        "scheduler": bench_scheduler(1.0 if args.quick else 5.0),
+        "service": None if args.quick else bench_service(30.0),
     }
     text = json.dumps(result, indent=2)
     print(text)
