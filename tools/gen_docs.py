@@ -30,7 +30,16 @@ Keys listed as `trajectory (type: circle).radius` apply when `trajectory.type` i
 
 
 def render() -> str:
-    return HEADER + schema_markdown(ScenarioConfig, "Scenario file (`config/scenarios/*.yaml`)")
+    from asvpilot.service.config import ServiceConfig
+
+    return (
+        HEADER
+        + schema_markdown(ScenarioConfig, "Scenario file (`config/scenarios/*.yaml`)")
+        + "\n"
+        + schema_markdown(
+            ServiceConfig, "Service file (`asvpilot --config`, `config/service.yaml`)"
+        )
+    )
 
 
 def main() -> int:

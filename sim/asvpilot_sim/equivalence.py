@@ -31,8 +31,9 @@ def mavlink_measure(eta: Vec3, nu: Vec3) -> tuple[Vec3, Vec3]:
     x, y, psi = eta
     u, v, r = nu
     vn, ve = body_to_earth(psi, u, v)
-    return state_from_fields(float32(x), float32(y), float32(vn), float32(ve), float32(psi),
-                             float32(r))
+    return state_from_fields(
+        float32(x), float32(y), float32(vn), float32(ve), float32(psi), float32(r)
+    )
 
 
 def mavlink_actuate_for(force_max: Vec3):  # type: ignore[no-untyped-def]

@@ -1,0 +1,42 @@
+"""The README's demo command runs the whole loop and ends by itself with a summary."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from ..sitl.helpers import ROOT
+
+pytestmark = pytest.mark.sitl
+
+
+def test_demo_runs_and_summarises(tmp_path: Path) -> None:
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "asvpilot_sim.cli",
+            "demo",
+            "--duration",
+            "6",
+            "--no-dashboard",
+            "--run-dir",
+            str(tmp_path),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr + proc.stdout
+    out = proc.stdout
+    assert "state ready -> tracking" in out and "duration 6 s of tracking reached" in out
+    assert "asvpilot summary:" in out and "error norm (41): RMS" in out
+    (run,) = list(tmp_path.iterdir())
+    assert {p.name for p in run.iterdir()} == {"service.csv", "traffic.tlog", "metrics.json"}
+    rows = (run / "service.csv").read_text().splitlines()
+    assert len(rows) > 6 * 50 * 0.9  # ~50 Hz for 6 s
