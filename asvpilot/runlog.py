@@ -12,7 +12,9 @@ from typing import IO, Any
 
 import numpy as np
 
-__all__ = ["COLUMNS", "CsvLog", "TlogWriter", "summary_metrics"]
+from asvpilot.frames import wrap_pi
+
+__all__ = ["COLUMNS", "CsvLog", "TlogWriter", "run_row", "summary_metrics", "write_metrics"]
 
 #: CSV columns of a run (earth-frame errors, heading wrapped; tau commanded and applied).
 COLUMNS = (
@@ -37,6 +39,17 @@ COLUMNS = (
     "tau_r",
     "w_norm",
 )
+
+
+def run_row(
+    t: float, eta: Any, nu: Any, ref: Any, tau_cmd: Any, tau: Any, w_norm: float
+) -> tuple[float, ...]:
+    """One row in :data:`COLUMNS` order (earth-frame errors, heading error wrapped)."""
+    return (
+        t, eta[0], eta[1], eta[2], nu[0], nu[1], nu[2], ref.x_d, ref.y_d, ref.psi_d,
+        eta[0] - ref.x_d, eta[1] - ref.y_d, wrap_pi(eta[2] - ref.psi_d),
+        tau_cmd[0], tau_cmd[1], tau_cmd[2], tau[0], tau[1], tau[2], w_norm,
+    )  # fmt: skip
 
 
 def summary_metrics(data: np.ndarray, dt: float, window: tuple[float, float]) -> dict[str, Any]:

@@ -26,7 +26,7 @@ from asvpilot.link.codec import MavCodec, load_signing_key
 from asvpilot.link.setpoint import denormalise
 from asvpilot.link.transport import LinkError, Transport, open_transport
 from asvpilot.link.url import LinkUrl, parse_link_url
-from asvpilot.runlog import CsvLog, TlogWriter, summary_metrics, write_metrics
+from asvpilot.runlog import CsvLog, TlogWriter, run_row, summary_metrics, write_metrics
 from asvpilot.service.config import ServiceConfig
 from asvpilot.service.encoder import Encoder
 from asvpilot.service.safety import SafetyMachine, ServiceState
@@ -411,30 +411,7 @@ class Service:
         self.tracking_time = t_ref
         applied = denormalise(u, self.encoder.force_max)
         if self.csv is not None:
-            self.csv.append(
-                (
-                    t_ref,
-                    eta[0],
-                    eta[1],
-                    eta[2],
-                    nu[0],
-                    nu[1],
-                    nu[2],
-                    ref.x_d,
-                    ref.y_d,
-                    ref.psi_d,
-                    eta[0] - ref.x_d,
-                    eta[1] - ref.y_d,
-                    wrap_pi(eta[2] - ref.psi_d),
-                    rep.tau_cmd[0],
-                    rep.tau_cmd[1],
-                    rep.tau_cmd[2],
-                    applied[0],
-                    applied[1],
-                    applied[2],
-                    rep.w_norm,
-                )
-            )
+            self.csv.append(run_row(t_ref, eta, nu, ref, rep.tau_cmd, applied, rep.w_norm))
         d = self.cfg.duration
         if d is not None and t_ref >= d - 1e-9:
             self.log(f"duration {d:g} s of tracking reached")

@@ -23,9 +23,8 @@ import numpy as np
 from asvpilot.config import _Ctx, load_dataclass, load_yaml_file, param
 from asvpilot.control.base import Saturation
 from asvpilot.control.factory import ControllerConfig, build_controller
-from asvpilot.frames import wrap_pi
 from asvpilot.model import ModelConfig, build_params
-from asvpilot.runlog import COLUMNS, summary_metrics
+from asvpilot.runlog import COLUMNS, run_row, summary_metrics
 from asvpilot.trajectory import TrajectoryConfig, build_trajectory
 from asvpilot_sim.disturbance import (
     CurrentConfig,
@@ -255,30 +254,7 @@ def run_controller(
         seen_eta, seen_nu = (eta, nu) if measure is None else measure(eta, nu)
         rep = ctl.step(seen_eta, seen_nu, ref, dt)
         tau = rep.tau if actuate is None else actuate(rep.tau)
-        append(
-            (
-                t,
-                eta[0],
-                eta[1],
-                eta[2],
-                nu[0],
-                nu[1],
-                nu[2],
-                ref.x_d,
-                ref.y_d,
-                ref.psi_d,
-                eta[0] - ref.x_d,
-                eta[1] - ref.y_d,
-                wrap_pi(eta[2] - ref.psi_d),
-                rep.tau_cmd[0],
-                rep.tau_cmd[1],
-                rep.tau_cmd[2],
-                tau[0],
-                tau[1],
-                tau[2],
-                rep.w_norm,
-            )
-        )
+        append(run_row(t, eta, nu, ref, rep.tau_cmd, tau, rep.w_norm))
         if k == steps:
             break
         try:

@@ -10,7 +10,7 @@ from typing import Any
 
 import yaml
 
-from ..sitl.helpers import ROOT
+from ..sitl.helpers import ROOT, wait_for_line
 
 
 def service_config(tmp: Path, **sections: Any) -> Path:
@@ -42,22 +42,7 @@ class ServiceProc:
 
     def wait_ready(self, timeout: float = 20.0) -> None:
         """Block until the service printed its start line (its link is open)."""
-        import selectors
-        import time
-
-        assert self.proc.stdout is not None
-        sel = selectors.DefaultSelector()
-        sel.register(self.proc.stdout, selectors.EVENT_READ)
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            if self.proc.poll() is not None:
-                raise RuntimeError(f"service exited {self.proc.returncode}")
-            if sel.select(timeout=0.2):
-                line = self.proc.stdout.readline()
-                self.output += line
-                if line.startswith("asvpilot: link"):
-                    return
-        raise TimeoutError("service did not start")
+        self.output += wait_for_line(self.proc, "asvpilot: link", timeout)
 
     def wait(self, timeout: float) -> int:
         out, err = self.proc.communicate(timeout=timeout)

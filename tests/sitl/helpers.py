@@ -32,6 +32,27 @@ def free_tcp_port() -> int:
         return int(s.getsockname()[1])
 
 
+def wait_for_line(proc: subprocess.Popen[str], prefix: str, timeout: float) -> str:
+    """Read the process's stdout until a line starts with ``prefix``; return what was read."""
+    import selectors
+
+    assert proc.stdout is not None
+    sel = selectors.DefaultSelector()
+    sel.register(proc.stdout, selectors.EVENT_READ)
+    seen = ""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if proc.poll() is not None:
+            err = proc.stderr.read() if proc.stderr else ""
+            raise RuntimeError(f"process exited {proc.returncode}: {err}")
+        if sel.select(timeout=0.2):
+            line = proc.stdout.readline()
+            seen += line
+            if line.startswith(prefix):
+                return seen
+    raise TimeoutError(f"no line starting with {prefix!r} within {timeout} s")
+
+
 class Sitl:
     """A running ``asvpilot-sim sitl`` process; stop() sends SIGTERM and waits."""
 
@@ -47,24 +68,7 @@ class Sitl:
 
     def wait_ready(self, timeout: float = 20.0) -> None:
         """Block until the SITL printed its start line (its links are open)."""
-        import selectors
-
-        assert self.proc.stdout is not None
-        sel = selectors.DefaultSelector()
-        sel.register(self.proc.stdout, selectors.EVENT_READ)
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            if self.proc.poll() is not None:
-                raise RuntimeError(
-                    f"sitl exited {self.proc.returncode}: "
-                    f"{self.proc.stderr.read() if self.proc.stderr else ''}"
-                )
-            if sel.select(timeout=0.2):
-                line = self.proc.stdout.readline()
-                self.output += line
-                if line.startswith("sitl: "):
-                    return
-        raise TimeoutError("sitl did not start")
+        self.output += wait_for_line(self.proc, "sitl: ", timeout)
 
     def stop(self, timeout: float = 10.0) -> int:
         if self.proc.poll() is None:

@@ -185,6 +185,16 @@ def _advance(cfg: ScenarioConfig, vehicle: SitlVehicle, dt: float) -> None:
         vehicle.plant.reset(cfg.initial.eta, cfg.initial.nu, vehicle.plant.t)
 
 
+def _log_due(
+    cfg: ScenarioConfig, vehicle: SitlVehicle, next_log: float, t: float, log: Callable[[str], None]
+) -> float:
+    """Print the counters line when it is due; return when the next one is."""
+    if time.monotonic() >= next_log:
+        log(vehicle.log_line(t))
+        return next_log + cfg.sitl.log_interval_s
+    return next_log
+
+
 async def _realtime(
     cfg: ScenarioConfig,
     vehicle: SitlVehicle,
@@ -205,9 +215,7 @@ async def _realtime(
             _advance(cfg, vehicle, dt)
             sim.t += dt
         vehicle.tick(sim.t)
-        if time.monotonic() >= next_log:
-            next_log += cfg.sitl.log_interval_s
-            log(vehicle.log_line(sim.t))
+        next_log = _log_due(cfg, vehicle, next_log, sim.t, log)
         if duration is not None and sim.t >= duration:
             break
 
@@ -249,6 +257,4 @@ async def _lockstep(
             vehicle.counters.lockstep_timeouts += 1
         _advance(cfg, vehicle, step)
         k += 1
-        if time.monotonic() >= next_log:
-            next_log += cfg.sitl.log_interval_s
-            log(vehicle.log_line(t))
+        next_log = _log_due(cfg, vehicle, next_log, t, log)

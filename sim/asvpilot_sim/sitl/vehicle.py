@@ -87,6 +87,13 @@ FTP_NAK = 129
 FTP_ERR_UNKNOWN_COMMAND = 7
 
 
+def _param_name(msg: Any) -> str:
+    """PARAM_* param_id as text (pymavlink gives str or bytes, NUL padded)."""
+    pid = msg.param_id
+    text = pid if isinstance(pid, str) else pid.decode(errors="replace")
+    return str(text).rstrip("\x00")
+
+
 @dataclass
 class SitlLink:
     """One connection of the vehicle: its codec and its own stream schedule."""
@@ -575,11 +582,7 @@ class SitlVehicle:
     def _param_request_read(self, link: SitlLink, msg: Any, t: float) -> None:
         if not self._for_us(msg):
             return
-        name = (
-            msg.param_id.rstrip("\x00")
-            if isinstance(msg.param_id, str)
-            else msg.param_id.decode(errors="replace").rstrip("\x00")
-        )
+        name = _param_name(msg)
         if msg.param_index >= 0:
             if msg.param_index < len(self.params):
                 link.send(self.params.value_message(self.params.order[msg.param_index]))
@@ -589,11 +592,7 @@ class SitlVehicle:
     def _param_set(self, link: SitlLink, msg: Any, t: float) -> None:
         if not self._for_us(msg):
             return
-        name = (
-            msg.param_id.rstrip("\x00")
-            if isinstance(msg.param_id, str)
-            else msg.param_id.decode(errors="replace").rstrip("\x00")
-        )
+        name = _param_name(msg)
         if name not in self.params.values:
             self.counters.reject(f"param_set: unknown {name!r}")
             return
