@@ -3,7 +3,8 @@
 pymavlink's :class:`MAVLink` object holds sequence numbers, parser state and signing state,
 so each socket gets its own. Parsing is robust: bytes that are not a valid packet (bad CRC,
 unknown message, truncated, garbage) are counted as malformed and dropped, never raised.
-Sequence gaps are counted per (sysid, compid) as lost packets.
+Lost packets are counted per (sysid, compid) from sequence numbers by :class:`SeqTracker`
+(reordering within 64 packets is not loss; duplicates are counted apart).
 
 Signing (MAVLink 2): a 32-byte secret key; outgoing packets are signed, incoming signatures
 are checked by pymavlink (including its replay protection: timestamps must increase per
@@ -74,6 +75,57 @@ class LinkCounters:
         return sum(self.rejected.values())
 
 
+class SeqTracker:
+    """Loss from MAVLink sequence numbers, robust to reordering and duplicates.
+
+    Sequence numbers are unwrapped against the highest one seen. :attr:`total` is the
+    settled losses (numbers that fell more than ``window`` behind the highest without
+    arriving) plus the gaps still open inside the window (a late arrival closes its gap, so
+    reordering within the window is not loss). Repeats count as :attr:`duplicates`.
+    """
+
+    __slots__ = ("duplicates", "hi", "seen", "settled", "start", "window")
+
+    def __init__(self, window: int = 64) -> None:
+        self.window = window
+        self.hi = 0
+        self.start: int | None = None
+        self.seen: set[int] = set()
+        self.settled = 0
+        self.duplicates = 0
+
+    @property
+    def total(self) -> int:
+        if self.start is None:
+            return 0
+        lo = max(self.start, self.hi - self.window)
+        return self.settled + (self.hi - lo + 1) - len(self.seen)
+
+    def add(self, seq: int) -> None:
+        """Record one received sequence number (0-255)."""
+        if self.start is None:
+            self.start = self.hi = seq
+            self.seen = {seq}
+            return
+        d = (seq - self.hi) % 256
+        s = self.hi + d if d < 128 else self.hi - (256 - d)
+        lo = max(self.start, self.hi - self.window)
+        if s < lo:
+            return  # too late: already settled as lost (or before the stream began)
+        if s in self.seen:
+            self.duplicates += 1
+            return
+        self.seen.add(s)
+        if s > self.hi:
+            self.hi = s
+            new_lo = max(self.start, s - self.window)
+            for k in range(lo, new_lo):
+                if k in self.seen:
+                    self.seen.discard(k)
+                else:
+                    self.settled += 1
+
+
 class MavCodec:
     """Packs and parses MAVLink 2 for one link, counting what happens.
 
@@ -95,7 +147,7 @@ class MavCodec:
         self.mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
         self.mav.robust_parsing = True
         self.counters = LinkCounters()
-        self._last_seq: dict[tuple[int, int], int] = {}
+        self._seq: dict[tuple[int, int], SeqTracker] = {}
         self.signing = key is not None
         if key is not None:
             if len(key) != 32:
@@ -194,13 +246,12 @@ class MavCodec:
                 continue
             c.rx_packets += 1
             key = (m.get_srcSystem(), m.get_srcComponent())
-            seq = m.get_seq()
-            last = self._last_seq.get(key)
-            if last is not None:
-                gap = (seq - last - 1) % 256
-                if gap < 128:  # larger "gaps" are duplicates or reordering, not loss
-                    c.rx_lost += gap
-            self._last_seq[key] = seq
+            tracker = self._seq.get(key)
+            if tracker is None:
+                tracker = self._seq[key] = SeqTracker()
+            before = tracker.total
+            tracker.add(m.get_seq())
+            c.rx_lost += tracker.total - before
             out.append(m)
         return out
 
@@ -212,7 +263,7 @@ class MavCodec:
 
     def forget_peer(self, sysid: int, compid: int) -> None:
         """Reset sequence tracking for a peer (it rebooted)."""
-        self._last_seq.pop((sysid, compid), None)
+        self._seq.pop((sysid, compid), None)
 
 
 MessageHandler = Callable[[Any], None]

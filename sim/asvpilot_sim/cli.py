@@ -133,6 +133,39 @@ def _parser() -> argparse.ArgumentParser:
     demo.add_argument("--duration", type=float, default=60.0, help="seconds of tracking")
     demo.add_argument("--no-dashboard", action="store_true", help="plain log lines")
     demo.add_argument("--run-dir", default=None, help="service run directory")
+
+    px = sub.add_parser(
+        "proxy",
+        help="seeded MAVLink fault-injection proxy between a vehicle and the service (loopback)",
+        description="Listen for the vehicle on 127.0.0.1:VEHICLE_PORT (point the SITL's "
+        "--out udpout there), forward to the service on 127.0.0.1:SERVICE_PORT and back, "
+        "applying the faults to both directions (or one with --only). Prints a JSON report "
+        "of what it did on SIGINT/SIGTERM.",
+    )
+    px.add_argument("--vehicle-port", type=int, required=True)
+    px.add_argument("--service-port", type=int, required=True)
+    px.add_argument("--only", choices=("to-service", "to-vehicle"), default=None)
+    px.add_argument("--seed", type=int, default=0)
+    for name, hlp in (
+        ("loss", "uniform loss probability"),
+        ("burst-enter", "Gilbert-Elliott good->bad probability"),
+        ("burst-exit", "Gilbert-Elliott bad->good probability"),
+        ("delay-ms", "fixed delay"),
+        ("jitter-ms", "extra delay U[0, jitter]"),
+        ("duplicate", "duplication probability"),
+        ("bitflip", "probability of one flipped bit"),
+        ("truncate", "probability of truncation"),
+        ("foreign-hz", "injected packets/s from sysid 42"),
+        ("garbage-hz", "injected random datagrams/s"),
+    ):
+        px.add_argument(f"--{name}", type=float, default=None, help=hlp)
+    px.add_argument(
+        "--outage",
+        action="append",
+        default=[],
+        metavar="START:DURATION",
+        help="link down from START for DURATION seconds (repeatable)",
+    )
     return p
 
 
@@ -277,6 +310,69 @@ def cmd_sitl(args: argparse.Namespace) -> int:
     return asyncio.run(run_sitl(opts))
 
 
+def cmd_proxy(args: argparse.Namespace) -> int:
+    import asyncio
+    import json
+    import signal
+
+    from asvpilot_sim.faults import FaultConfig, FaultProxy
+
+    kw: dict[str, Any] = {}
+    for name in (
+        "loss",
+        "burst_enter",
+        "burst_exit",
+        "delay_ms",
+        "jitter_ms",
+        "duplicate",
+        "bitflip",
+        "truncate",
+        "foreign_hz",
+        "garbage_hz",
+    ):
+        val = getattr(args, name)
+        if val is not None:
+            if not (math.isfinite(val) and val >= 0):
+                raise ConfigError(
+                    "command line", f"--{name.replace('_', '-')}", "a number >= 0", val
+                )
+            kw[name] = val
+    outages = []
+    for item in args.outage:
+        try:
+            start, dur = (float(x) for x in item.split(":"))
+        except ValueError:
+            raise ConfigError("command line", f"--outage {item}", "START:DURATION") from None
+        outages.append((start, dur))
+    faults = FaultConfig(**kw, outages=tuple(outages))
+    none = FaultConfig()
+    proxy = FaultProxy(
+        args.vehicle_port,
+        args.service_port,
+        to_service=none if args.only == "to-vehicle" else faults,
+        to_vehicle=none if args.only == "to-service" else faults,
+        seed=args.seed,
+    )
+
+    async def run() -> None:
+        await proxy.start()
+        print(
+            f"proxy: vehicle -> 127.0.0.1:{args.vehicle_port}, service 127.0.0.1:"
+            f"{args.service_port}",
+            flush=True,
+        )
+        stop = asyncio.Event()
+        loop = asyncio.get_running_loop()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            loop.add_signal_handler(sig, stop.set)
+        await stop.wait()
+        await proxy.stop()
+
+    asyncio.run(run())
+    print(json.dumps(proxy.report()), flush=True)
+    return EXIT_OK
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     import socket
     import subprocess
@@ -340,6 +436,8 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_sitl(args)
         if args.command == "demo":
             return cmd_demo(args)
+        if args.command == "proxy":
+            return cmd_proxy(args)
     except ConfigError as exc:
         err.print(f"[red]error:[/red] {escape(str(exc))}", highlight=False)
         return EXIT_USAGE

@@ -137,3 +137,24 @@ def test_normalise_saturates_and_rejects_non_finite() -> None:
         back = denormalise(normalise(tau, fmax), fmax)
         for b, t, f in zip(back, tau, fmax, strict=True):
             assert b == pytest.approx(max(-f, min(f, t)))
+
+
+@given(st.lists(st.integers(0, 2000), max_size=300), st.integers(0, 10**6))
+def test_seq_tracker_counts_exactly_what_was_dropped(drops: list[int], seed: int) -> None:
+    """Send 2000 sequence numbers (mod 256) with some dropped and the rest shuffled locally
+    (by at most 20 places): the tracker reports exactly the drops between the first and the
+    last number received."""
+    from asvpilot.link.codec import SeqTracker
+
+    rng = random.Random(seed)
+    drop = set(drops)
+    kept = [k for k in range(2000) if k not in drop]
+    if not kept:
+        return
+    # local reordering: sort by index plus a bounded random offset (the first stays first)
+    order = [kept[0], *sorted(kept[1:], key=lambda k: k + rng.uniform(0, 20))]
+    tr = SeqTracker(window=64)
+    for k in order:
+        tr.add(k % 256)
+    assert tr.total == len({k for k in drop if kept[0] < k < kept[-1]})
+    assert tr.duplicates == 0
