@@ -161,6 +161,7 @@ class Service:
         self._tasks: list[asyncio.Task[None]] = []
         self.cpu_start = 0.0
         self.after_tick: Callable[[float], None] | None = None
+        self.vehicle_restarted = False
 
     # ------------------------------------------------------------------ sending
     def send(self, msg: Any) -> None:
@@ -225,6 +226,11 @@ class Service:
             if self.state.on_attitude(msg, now):
                 self._on_new_state(now)
         elif mtype == "HEARTBEAT":
+            if (
+                self.vehicle_hb is not None
+                and now - self.vehicle_hb > self.cfg.safety.heartbeat_timeout_s
+            ):
+                self.vehicle_restarted = True  # it was gone: it may have rebooted
             self.vehicle_hb = now
             self.armed = bool(msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
             self.mode = int(msg.custom_mode)
@@ -237,6 +243,7 @@ class Service:
         self.vehicle_boot_ms = boot_ms
         if last >= 0 and last - boot_ms > 5000:
             self.log(f"vehicle clock went back {last - boot_ms} ms: vehicle rebooted")
+            self.vehicle_restarted = True
             self.codec.forget_peer(self.cfg.link.vehicle_sysid, self.cfg.link.vehicle_compid)
             self.armed = False
             self.stream_ok.clear()
@@ -313,7 +320,12 @@ class Service:
                 sm.to(ServiceState.FAILSAFE, why, now)
                 self.controller.set_learning(False)
         elif st is ServiceState.FAILSAFE:
+            if why and self.vehicle_restarted and vehicle_present:
+                # After a reboot the vehicle comes back disarmed in its default mode: redo
+                # what the configuration asks at start (never after an operator's disarm).
+                self._startup_commands(now)
             if not why:
+                self.vehicle_restarted = False
                 self._start_tracking(
                     now, f"cause cleared ({sm.reason})", fresh=self.cfg.control.restart_on_resume
                 )
@@ -529,7 +541,13 @@ class Service:
             "rx_lost": self.codec.counters.rx_lost,
             "rejected": self.snapshot().rejected,
             "transitions": [
-                (round(tr.t - self.started, 3), tr.old.value, tr.new.value, tr.reason)
+                {
+                    "t": round(tr.t - self.started, 4),
+                    "t_monotonic": tr.t,
+                    "from": tr.old.value,
+                    "to": tr.new.value,
+                    "reason": tr.reason,
+                }
                 for tr in self.safety.history
             ],
             "lateness_ms": None
