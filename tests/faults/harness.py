@@ -67,6 +67,7 @@ def run_loop(
     """Service (station keeping at 50 Hz) <- proxy <- real-time SITL, for ``duration`` s of
     tracking. ``during(ctx)`` runs while the loop is up (ctx has the processes)."""
     a, b = free_udp_port(), free_udp_port()
+    tmp.mkdir(parents=True, exist_ok=True)
     cfg = service_config(
         tmp,
         control=STATION,
