@@ -136,7 +136,6 @@ class Service:
         self.vehicle_hb: float | None = None
         self.armed = False
         self.mode: int | None = None
-        self.vehicle_boot_ms = -1
         # tracking
         self.track_t0 = 0.0
         self.track_ms0 = 0
@@ -217,13 +216,16 @@ class Service:
             return
         mtype = msg.get_type()
         self.rates.hit(mtype, now)
-        if mtype == "LOCAL_POSITION_NED":
-            self._reboot_check(msg.time_boot_ms)
-            if self.state.on_local_position(msg, now):
-                self._on_new_state(now)
-        elif mtype == "ATTITUDE":
-            self._reboot_check(msg.time_boot_ms)
-            if self.state.on_attitude(msg, now):
+        if mtype in ("LOCAL_POSITION_NED", "ATTITUDE"):
+            reboots = self.state.counters.reboots
+            ok = (
+                self.state.on_local_position(msg, now)
+                if mtype == "LOCAL_POSITION_NED"
+                else self.state.on_attitude(msg, now)
+            )
+            if self.state.counters.reboots != reboots:
+                self._on_vehicle_reboot()
+            if ok:
                 self._on_new_state(now)
         elif mtype == "HEARTBEAT":
             if (
@@ -237,18 +239,15 @@ class Service:
         elif mtype == "COMMAND_ACK":
             self._on_ack(msg)
 
-    def _reboot_check(self, boot_ms: int) -> None:
-        """A large backwards jump of the vehicle clock means it rebooted."""
-        last = self.vehicle_boot_ms
-        self.vehicle_boot_ms = boot_ms
-        if last >= 0 and last - boot_ms > 5000:
-            self.log(f"vehicle clock went back {last - boot_ms} ms: vehicle rebooted")
-            self.vehicle_restarted = True
-            self.codec.forget_peer(self.cfg.link.vehicle_sysid, self.cfg.link.vehicle_compid)
-            self.armed = False
-            self.stream_ok.clear()
-            self.next_stream_request = 0.0
-            self.last_step_ms = None
+    def _on_vehicle_reboot(self) -> None:
+        """The vehicle's clock went back by seconds (VehicleState saw it): it rebooted."""
+        self.log("vehicle clock went back: vehicle rebooted")
+        self.codec.forget_peer(self.cfg.link.vehicle_sysid, self.cfg.link.vehicle_compid)
+        self.armed = False
+        self.vehicle_restarted = True
+        self.stream_ok.clear()
+        self.next_stream_request = 0.0
+        self.last_step_ms = None
 
     def _on_ack(self, msg: Any) -> None:
         ok = msg.result == mavlink.MAV_RESULT_ACCEPTED

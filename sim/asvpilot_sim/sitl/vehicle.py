@@ -511,7 +511,24 @@ class SitlVehicle:
         p1, p2 = msg.param1, msg.param2
         result = mavlink.MAV_RESULT_ACCEPTED
         follow_up: list[Any] = []
-        if cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+        known = (
+            mavlink.MAV_CMD_COMPONENT_ARM_DISARM,
+            mavlink.MAV_CMD_DO_SET_MODE,
+            mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
+            mavlink.MAV_CMD_GET_MESSAGE_INTERVAL,
+            mavlink.MAV_CMD_REQUEST_MESSAGE,
+        )
+        # Parameters the command uses must be finite and, where they are ids, in range
+        # (found by tools/fuzz.py: int(nan) raises, a huge id cannot be packed).
+        if cmd in known and not (
+            math.isfinite(p1)
+            and math.isfinite(p2)
+            and -1e7 < p1 < 1e7
+            and -1e10 < p2 < 1e10
+            and (cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM or 0 <= p1 < 65536)
+        ):
+            result = mavlink.MAV_RESULT_DENIED
+        elif cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
             self._arm(p1 >= 0.5, f"command from {msg.get_srcSystem()}")
         elif cmd == mavlink.MAV_CMD_DO_SET_MODE:
             if not self._set_mode(int(p2), f"command from {msg.get_srcSystem()}"):
@@ -558,8 +575,10 @@ class SitlVehicle:
             link.send(m)
 
     def _set_mode_msg(self, link: SitlLink, msg: Any, t: float) -> None:
-        if msg.target_system == self.sysid:
-            self._set_mode(int(msg.custom_mode), f"SET_MODE from {msg.get_srcSystem()}")
+        if msg.target_system == self.sysid and not self._set_mode(
+            int(msg.custom_mode), f"SET_MODE from {msg.get_srcSystem()}"
+        ):
+            self.counters.reject(f"set_mode: unknown mode {msg.custom_mode}")
 
     def _request_data_stream(self, link: SitlLink, msg: Any, t: float) -> None:
         if not self._for_us(msg):
