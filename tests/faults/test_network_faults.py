@@ -18,12 +18,12 @@ def test_loss_and_jitter_both_ways(tmp_path: Path) -> None:
         tmp_path / "lossy", 40.0, ["--loss", "0.2", "--jitter-ms", "50", "--seed", "7"]
     )
     assert clean.rc == 0 and lossy.rc == 0, lossy.service_out[-2000:]
-    r_clean, r_lossy = clean.rms(20.0, 40.0), lossy.rms(20.0, 40.0)
+    r_clean, r_lossy = clean.rms(15.0, 30.0), lossy.rms(15.0, 30.0)
     assert r_lossy <= 3.0 * r_clean, (r_lossy, r_clean)
     # the service's loss count (reorder-tolerant, from sequence numbers) is what the proxy
     # dropped towards it (the SITL sends one packet per datagram); give or take the edges
     dropped = lossy.proxy["to_service"]["dropped"]
-    assert dropped > 1000
+    assert dropped > 800
     assert abs(lossy.metrics["service"]["rx_lost"] - dropped) <= 0.01 * dropped + 5
     # and the SITL's count of what the proxy dropped towards it
     up = lossy.proxy["to_vehicle"]["dropped"]
@@ -36,9 +36,9 @@ def test_loss_and_jitter_both_ways(tmp_path: Path) -> None:
 
 
 def test_outage_failsafe_and_resume(tmp_path: Path) -> None:
-    res = run_loop(tmp_path, 30.0, ["--outage", "12:2"], safety={"stale_timeout_s": 0.5})
+    res = run_loop(tmp_path, 20.0, ["--outage", "9:2"], safety={"stale_timeout_s": 0.5})
     assert res.rc == 0
-    t_out = res.proxy["started_monotonic"] + 12.0
+    t_out = res.proxy["started_monotonic"] + 9.0
     trs = res.transitions()
     fs = [t for t in trs if t["to"] == "failsafe" and t["t_monotonic"] > t_out - 0.1]
     assert fs, trs

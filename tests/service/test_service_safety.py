@@ -109,6 +109,19 @@ def test_no_vehicle_and_bad_inputs_exit_codes(tmp_path: Path) -> None:
     assert "--connect" in bad.errors and "outside 1-65535" in bad.errors
     missing = ServiceProc(["--config", str(tmp_path / "nope.yaml")])
     assert missing.wait(timeout=30) == 2 and "file not found" in missing.errors
+    for text, key, expected in (
+        ("link:\n  conect: udp:127.0.0.1:1\n", "link.conect", "unknown key"),
+        ("control:\n  rate_hz: fast\n", "control.rate_hz", "a number"),
+        ("control:\n  controller: {type: nn, K_c: -3}\n", "control.controller.K_c[0]", "> 0"),
+        ("link:\n  connect: bogus:1:2\n", "link.connect", "unknown scheme"),
+    ):
+        f = tmp_path / "bad.yaml"
+        f.write_text(text)
+        p = ServiceProc(["--config", str(f), "--no-log"])
+        assert p.wait(timeout=30) == 2
+        err = " ".join(p.errors.split())
+        assert f"{f}: {key}: expected" in err and expected in err, err
+        assert "asvpilot: link" not in p.output  # nothing was started
     busy_port = free_udp_port()
     import socket
 
