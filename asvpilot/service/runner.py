@@ -378,9 +378,9 @@ class Service:
         st = self.safety.state
         if st is ServiceState.TRACKING:
             self._control(now)
-        elif st is ServiceState.FAILSAFE or (
-            st is ServiceState.READY and self.cfg.control.schedule == "fixed"
-        ):
+        elif st is ServiceState.FAILSAFE:
+            # In READY nothing is sent: an RC override would take the operator's sticks away
+            # before tracking has even started. In FAILSAFE the vehicle must get neutral.
             self._send_neutral()
             self.used_version = self.state.version
 

@@ -9,8 +9,9 @@
     READY / FAILSAFE --vehicle lost--> WAITING_FOR_VEHICLE
     any --signal, duration reached, fatal error--> STOPPED
 
-Outside TRACKING the service sends neutral setpoints (while it has a vehicle) and the
-controller's learning is frozen.
+In FAILSAFE the service sends neutral setpoints and the controller's learning is frozen; in
+READY it sends no setpoints at all (an RC override would take the operator's sticks away
+before tracking has started).
 """
 
 from __future__ import annotations
