@@ -179,3 +179,29 @@ def test_scheduler_counts_missed_ticks_and_keeps_its_grid(method: str) -> None:
     for now, _ in calls[6:]:  # still on the grid t0 + k period (no drift after the stall)
         phase = ((now - t0) / period) % 1.0
         assert phase < 0.5
+
+
+@pytest.mark.parametrize("start", ["absolute", "relative"])
+def test_trajectory_start_absolute_or_relative(start: str) -> None:
+    """relative: the trajectory is moved so that its start is the vehicle's pose."""
+    import dataclasses
+
+    from asvpilot.service.runner import Service
+
+    base = ServiceConfig()
+    cfg = dataclasses.replace(
+        base, control=dataclasses.replace(base.control, trajectory_start=start)
+    )
+    svc = Service(cfg, log=lambda s: None)
+    svc.state.on_local_position(_lp(10, x=3.0, y=-4.0, vx=0.0), 0.0)
+    svc.state.on_attitude(_att(10, yaw=1.0, r=0.0), 0.0)
+    svc.safety.to(ServiceState.READY, "test", now=0.0)
+    svc._start_tracking(0.0, "test", fresh=True)
+    ref = svc.trajectory.reference(0.0)
+    base_ref = svc.base_trajectory.reference(0.0)
+    if start == "relative":
+        assert (ref.x_d, ref.y_d, ref.psi_d) == pytest.approx((3.0, -4.0, 1.0))
+        # the shape is kept: same speed and turn rate
+        assert (ref.u_d, ref.r_d) == pytest.approx((base_ref.u_d, base_ref.r_d))
+    else:
+        assert (ref.x_d, ref.y_d, ref.psi_d) == (base_ref.x_d, base_ref.y_d, base_ref.psi_d)

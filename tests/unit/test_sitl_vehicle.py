@@ -160,3 +160,12 @@ def test_param_validation() -> None:
     assert "integer" in (v.params.set("RCMAP_ROLL", 1.5) or "")
     assert "already carries" in (v.params.set("RCMAP_ROLL", 3) or "")
     assert v.params.set("ASV_FMAX_X", 10.0) is None and v.force_max[0] == 10.0
+
+
+def test_timesync_answered() -> None:
+    v, link, cap, gcs = _vehicle()
+    _deliver(v, link, gcs, mavlink.MAVLink_timesync_message(0, 123456789))
+    (ts,) = [m for m in cap.messages() if m.get_type() == "TIMESYNC"]
+    assert ts.ts1 == 123456789 and ts.tc1 > 0
+    _deliver(v, link, gcs, mavlink.MAVLink_timesync_message(5, 1))  # a reply: not answered
+    assert not [m for m in cap.messages() if m.get_type() == "TIMESYNC"]
