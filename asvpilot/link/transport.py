@@ -134,6 +134,13 @@ class UdpTransport(Transport):
             self._tr = None
 
 
+async def _pump(reader: asyncio.StreamReader, on_data: OnData) -> None:
+    """Hand a stream's chunks to ``on_data`` until it closes or fails."""
+    with contextlib.suppress(OSError):
+        while data := await reader.read(65536):
+            on_data(data)
+
+
 class TcpClientTransport(Transport):
     """``tcp:HOST:PORT``: connect, and reconnect every second while the peer is away."""
 
@@ -155,10 +162,7 @@ class TcpClientTransport(Transport):
                 continue
             self._writer = writer
             try:
-                while data := await reader.read(65536):
-                    self.on_data(data)
-            except OSError:
-                pass
+                await _pump(reader, self.on_data)
             finally:
                 self._writer = None
                 writer.close()
@@ -202,10 +206,7 @@ class TcpServerTransport(Transport):
     async def _client(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
         self._clients.add(writer)
         try:
-            while data := await reader.read(65536):
-                self.on_data(data)
-        except OSError:
-            pass
+            await _pump(reader, self.on_data)
         finally:
             self._clients.discard(writer)
             writer.close()

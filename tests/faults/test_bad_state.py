@@ -7,6 +7,7 @@ import math
 import os
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -32,13 +33,19 @@ def _metrics(tmp: Path) -> dict:  # type: ignore[type-arg]
     return json.loads((run / "metrics.json").read_text())["nn"]["service"]
 
 
-def test_nan_inf_absurd_and_backwards_state_never_reach_the_thrusters(tmp_path: Path) -> None:
+def _service_and_vehicle(tmp: Path, **sections: Any) -> tuple[ServiceProc, FakeVehicle]:
+    """A running service (default config + ``sections``) and a scripted vehicle feeding it."""
     port = free_udp_port()
-    cfg = service_config(tmp_path, log={"run_dir": str(tmp_path / "runs"), "tlog": False})
+    cfg = service_config(tmp, log={"run_dir": str(tmp / "runs"), "tlog": False}, **sections)
     svc = ServiceProc(["--connect", f"udp:127.0.0.1:{port}", "--config", str(cfg)])
     svc.wait_ready()
     veh = FakeVehicle(port)
     veh.start()
+    return svc, veh
+
+
+def test_nan_inf_absurd_and_backwards_state_never_reach_the_thrusters(tmp_path: Path) -> None:
+    svc, veh = _service_and_vehicle(tmp_path)
     try:
         time.sleep(1.5)  # tracking
         bad = MavCodec(sysid=1, compid=1)  # the vehicle's own identity: only content is bad
@@ -79,12 +86,7 @@ def test_nan_inf_absurd_and_backwards_state_never_reach_the_thrusters(tmp_path: 
 
 
 def test_flood_keeps_the_loop_on_time_and_memory_bounded(tmp_path: Path) -> None:
-    port = free_udp_port()
-    cfg = service_config(tmp_path, log={"run_dir": str(tmp_path / "runs"), "tlog": False})
-    svc = ServiceProc(["--connect", f"udp:127.0.0.1:{port}", "--config", str(cfg)])
-    svc.wait_ready()
-    veh = FakeVehicle(port)
-    veh.start()
+    svc, veh = _service_and_vehicle(tmp_path)
     try:
         time.sleep(2.0)
         rss0 = _rss_kb(svc.proc.pid)
