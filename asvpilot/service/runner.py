@@ -104,14 +104,26 @@ class Snapshot:
 class Service:
     """The bridge between one autopilot link and the tracking controller."""
 
-    def __init__(self, cfg: ServiceConfig, *, log: Callable[[str], None] = print) -> None:
+    def __init__(
+        self,
+        cfg: ServiceConfig,
+        *,
+        log: Callable[[str], None] = print,
+        transport_factory: Callable[[Callable[[bytes], None]], Transport] | None = None,
+    ) -> None:
         self.cfg = cfg
         self.log = log
         self.url: LinkUrl = parse_link_url(cfg.link.connect)
         key = load_signing_key(cfg.link.signing_key_file) if cfg.link.signing_key_file else None
         self.codec = MavCodec(sysid=cfg.link.sysid, compid=cfg.link.compid, key=key)
         self.datagram = self.url.kind in ("udpin", "udpout")
-        self.transport: Transport = open_transport(self.url, self._on_bytes)
+        # The link seam: a real socket / serial port by default, anything with start / send /
+        # close (e.g. asvpilot.link.memory) for in-process loop tests.
+        self.transport: Transport = (
+            transport_factory(self._on_bytes)
+            if transport_factory
+            else open_transport(self.url, self._on_bytes)
+        )
         self.state = VehicleState(
             max_speed=cfg.safety.max_speed,
             max_yaw_rate=cfg.safety.max_yaw_rate,

@@ -1,0 +1,108 @@
+"""Fast in-process loop tests: service + SITL vehicle over the in-memory lossy transport pair
+(no sockets, no subprocesses)."""
+
+from __future__ import annotations
+
+import asyncio
+import dataclasses
+import math
+import time
+from typing import Any
+
+from asvpilot.link.codec import MavCodec
+from asvpilot.link.memory import MemoryFaults, memory_pair
+from asvpilot.service.config import ServiceConfig
+from asvpilot.service.runner import Service
+from asvpilot_sim.scenario import build_plant
+from asvpilot_sim.sitl.config import load_sitl_file
+from asvpilot_sim.sitl.vehicle import SitlLink, SitlVehicle
+
+from .harness import SCENARIO
+
+
+async def _loop(
+    duration: float, up: MemoryFaults, down: MemoryFaults, stop_after: float | None = None
+) -> dict[str, Any]:
+    base = ServiceConfig()
+    cfg = dataclasses.replace(
+        base,
+        duration=duration,
+        log=dataclasses.replace(base.log, run_dir=None),
+        safety=dataclasses.replace(base.safety, arm=True, set_manual=True),
+    )
+    scfg = load_sitl_file(SCENARIO)
+    vehicle = SitlVehicle(build_plant(scfg), scfg.sitl, (8.0, 4.0, 2.5), log=lambda s: None)
+    vlink = SitlLink("memory", MavCodec(sysid=1, compid=1), lambda data: False)
+    forces: list[tuple[float, float, float]] = []
+    clock = {"t": 0.0}
+
+    def on_vehicle(data: bytes) -> None:
+        for m in vlink.codec.feed(data, datagram=True):
+            vehicle.on_message(vlink, m, clock["t"])
+
+    pair: dict[str, Any] = {}
+
+    def factory(on_service: Any) -> Any:
+        a, b = memory_pair(on_service, on_vehicle, a_to_b=up, b_to_a=down, seed=5)
+        pair["service"], pair["vehicle"] = a, b
+        return a
+
+    svc = Service(cfg, log=lambda s: None, transport_factory=factory)
+    vt = pair["vehicle"]
+    await vt.start()
+    vlink.send_bytes = vt.send
+    vehicle.add_link(vlink)
+
+    async def sim() -> None:
+        t0 = time.monotonic()
+        while True:
+            await asyncio.sleep(0.005)
+            dt = time.monotonic() - t0 - clock["t"]
+            tau = vehicle.tau()
+            forces.append(tau)
+            vehicle.plant.advance(tau, dt)
+            clock["t"] += dt
+            vehicle.tick(clock["t"])
+
+    task = asyncio.create_task(sim())
+    if stop_after is not None:
+        asyncio.get_running_loop().call_later(stop_after, svc.stop_event.set)
+    code = await svc.run()
+    task.cancel()
+    return {
+        "code": code,
+        "svc": svc,
+        "vehicle": vehicle,
+        "vlink": vlink,
+        "pair": pair,
+        "forces": forces,
+    }
+
+
+def test_lossy_memory_loop_tracks_and_counts_loss() -> None:
+    r = asyncio.run(
+        _loop(
+            6.0,
+            MemoryFaults(loss=0.2, jitter_s=0.02, duplicate=0.02),
+            MemoryFaults(loss=0.2, jitter_s=0.02),
+        )
+    )
+    assert r["code"] == 0
+    svc = r["svc"]
+    assert svc.steps >= 0.9 * 6.0 * 50
+    # loss counted from sequence numbers equals what the memory link dropped (both ways)
+    assert abs(svc.codec.counters.rx_lost - r["pair"]["vehicle"].dropped) <= 3
+    assert abs(r["vlink"].codec.counters.rx_lost - r["pair"]["service"].dropped) <= 3
+    assert all(all(math.isfinite(x) and abs(x) <= 8.0 for x in f) for f in r["forces"])
+    assert any(f != (0.0, 0.0, 0.0) for f in r["forces"])  # the vehicle was driven
+
+
+def test_position_without_attitude_is_not_a_state() -> None:
+    """Dropping every ATTITUDE: the service never tracks and never commands."""
+    drop_att = MemoryFaults(drop_if=lambda i, data: len(data) > 7 and data[7] == 30)
+    r = asyncio.run(_loop(60.0, MemoryFaults(), drop_att, stop_after=3.0))
+    svc = r["svc"]
+    assert svc.state.counters.positions > 100 and svc.state.counters.attitudes == 0
+    assert svc.steps == 0
+    assert "tracking" not in [t.new.value for t in svc.safety.history]
+    assert all(f == (0.0, 0.0, 0.0) for f in r["forces"])
