@@ -417,9 +417,13 @@ class SitlVehicle:
         tc = getattr(msg, "target_component", 0)
         return ts in (0, self.sysid) and tc in (0, COMPID)
 
-    def _setpoint_allowed(self, msg: Any, kind: str, *, manual_only: bool) -> bool:
-        if msg.target_system != self.sysid:
-            self.counters.reject(f"{kind}: target_system {msg.target_system}")
+    def _setpoint_allowed(
+        self, msg: Any, kind: str, *, manual_only: bool, target: int | None = None
+    ) -> bool:
+        """Addressed to us, from SYSID_MYGCS, armed (and in MANUAL if asked); else counted."""
+        target = msg.target_system if target is None else target
+        if target != self.sysid:
+            self.counters.reject(f"{kind}: target_system {target}")
             return False
         if msg.get_srcSystem() != self.params["SYSID_MYGCS"]:
             self.counters.reject(f"{kind}: sysid {msg.get_srcSystem()} is not SYSID_MYGCS")
@@ -459,14 +463,7 @@ class SitlVehicle:
         self._accept_setpoint(u, t)
 
     def _manual_control(self, link: SitlLink, msg: Any, t: float) -> None:
-        if msg.target != self.sysid:
-            self.counters.reject(f"manual_control: target {msg.target}")
-            return
-        if msg.get_srcSystem() != self.params["SYSID_MYGCS"]:
-            self.counters.reject(f"manual_control: sysid {msg.get_srcSystem()} is not SYSID_MYGCS")
-            return
-        if not self.armed:
-            self.counters.reject("manual_control: disarmed")
+        if not self._setpoint_allowed(msg, "manual_control", manual_only=False, target=msg.target):
             return
         u = list(self.u)
         for axis, raw in enumerate((msg.x, msg.y, msg.r)):
