@@ -610,7 +610,7 @@ class SitlVehicle:
             return
         name = _param_name(msg)
         if name not in self.params.values:
-            self.counters.reject(f"param_set: unknown {name!r}")
+            self.counters.reject("param_set: unknown parameter")  # bounded key set
             return
         why = self.params.set(name, float(msg.param_value))
         if why is not None:
