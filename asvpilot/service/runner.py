@@ -118,7 +118,7 @@ class Service:
         self.codec = MavCodec(sysid=cfg.link.sysid, compid=cfg.link.compid, key=key)
         self.datagram = self.url.kind in ("udpin", "udpout")
         # The link seam: a real socket / serial port by default, anything with start / send /
-        # close (e.g. asvpilot.link.memory) for in-process loop tests.
+        # close (e.g. asvpilot_sim.faults.memory_pair) for in-process loop tests.
         self.transport: Transport = (
             transport_factory(self._on_bytes)
             if transport_factory

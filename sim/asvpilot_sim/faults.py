@@ -11,6 +11,7 @@ truncation, outage windows (link fully down), injection of packets from a foreig
 garbage bytes. Only 127.0.0.1 is used. Counters say exactly what was done.
 
 Command line: ``asvpilot-sim proxy --vehicle-port A --service-port B --loss 0.2 --jitter-ms 50``.
+The same model drives :func:`memory_pair`, an in-process transport pair for loop tests.
 """
 
 from __future__ import annotations
@@ -25,8 +26,17 @@ from typing import Any
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from asvpilot.link.codec import MavCodec
+from asvpilot.link.transport import Transport
+from asvpilot.link.url import LinkUrl
 
-__all__ = ["FaultConfig", "FaultCounters", "FaultProxy", "Faults"]
+__all__ = [
+    "FaultConfig",
+    "FaultCounters",
+    "FaultProxy",
+    "Faults",
+    "MemoryTransport",
+    "memory_pair",
+]
 
 HOST = "127.0.0.1"
 
@@ -52,6 +62,8 @@ class FaultConfig:
     """Packets per second from sysid 42 (a foreign RC override / position)."""
     garbage_hz: float = 0.0
     """Random-byte datagrams per second."""
+    drop_if: Callable[[int, bytes], bool] | None = None
+    """Drop by pattern: called with the datagram's index in this direction and its bytes."""
 
 
 @dataclass
@@ -75,6 +87,7 @@ class Faults:
         self.cfg = cfg
         self.rng = random.Random(seed)
         self.bad = False
+        self.sent = 0
         self.counters = FaultCounters()
 
     def in_outage(self, t: float) -> bool:
@@ -83,9 +96,15 @@ class Faults:
     def apply(self, data: bytes, t: float) -> list[tuple[float, bytes]]:
         """The (delay [s], bytes) to send for one datagram (empty: dropped)."""
         c, r = self.cfg, self.rng
+        index = self.sent
+        self.sent += 1
         n_packets = max(1, data.count(b"\xfd"))
         if self.in_outage(t):
             self.counters.dropped_outage += 1
+            self.counters.dropped_packets += n_packets
+            return []
+        if c.drop_if is not None and c.drop_if(index, data):
+            self.counters.dropped += 1
             self.counters.dropped_packets += n_packets
             return []
         if c.burst_enter > 0.0:
@@ -113,6 +132,64 @@ class Faults:
     def _delay(self) -> float:
         c = self.cfg
         return (c.delay_ms + (self.rng.uniform(0.0, c.jitter_ms) if c.jitter_ms else 0.0)) / 1e3
+
+
+class MemoryTransport(Transport):
+    """One end of a :func:`memory_pair`: an in-process link through a :class:`Faults` model.
+
+    What one end sends arrives at the other end's ``on_data`` on the same event loop
+    (``call_soon``, or ``call_later`` with the model's delay), one datagram per send, unless
+    the model drops it. The service takes it through its link seam
+    (``Service(cfg, transport_factory=...)``) for fast loop tests without sockets.
+    """
+
+    def __init__(self, on_data: Callable[[bytes], None], faults: FaultConfig, seed: int) -> None:
+        super().__init__(LinkUrl("udpin", "memory", 1), on_data)
+        self.faults = Faults(faults, seed)
+        self.peer: MemoryTransport | None = None
+        self.open = False
+        self._t0 = time.monotonic()
+
+    @property
+    def dropped(self) -> int:
+        c = self.faults.counters
+        return c.dropped + c.dropped_outage
+
+    async def start(self) -> None:
+        self.open = True
+
+    async def close(self) -> None:
+        self.open = False
+
+    def send(self, data: bytes) -> bool:
+        if not self.open or self.peer is None:
+            return False
+        loop = asyncio.get_running_loop()
+        for delay, out in self.faults.apply(data, time.monotonic() - self._t0):
+            if delay > 0:
+                loop.call_later(delay, self.peer._deliver, out)
+            else:
+                loop.call_soon(self.peer._deliver, out)
+        return True  # sent; a drop happens on the way, as with UDP
+
+    def _deliver(self, data: bytes) -> None:
+        if self.open:
+            self.on_data(data)
+
+
+def memory_pair(
+    on_a: Callable[[bytes], None],
+    on_b: Callable[[bytes], None],
+    *,
+    a_to_b: FaultConfig | None = None,
+    b_to_a: FaultConfig | None = None,
+    seed: int = 0,
+) -> tuple[MemoryTransport, MemoryTransport]:
+    """Two connected in-memory transports; faults per direction."""
+    a = MemoryTransport(on_a, a_to_b or FaultConfig(), seed)
+    b = MemoryTransport(on_b, b_to_a or FaultConfig(), seed + 1)
+    a.peer, b.peer = b, a
+    return a, b
 
 
 class _Endpoint(asyncio.DatagramProtocol):

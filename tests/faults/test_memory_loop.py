@@ -10,9 +10,9 @@ import time
 from typing import Any
 
 from asvpilot.link.codec import MavCodec
-from asvpilot.link.memory import MemoryFaults, memory_pair
 from asvpilot.service.config import ServiceConfig
 from asvpilot.service.runner import Service
+from asvpilot_sim.faults import FaultConfig, memory_pair
 from asvpilot_sim.scenario import build_plant
 from asvpilot_sim.sitl.config import load_sitl_file
 from asvpilot_sim.sitl.vehicle import SitlLink, SitlVehicle
@@ -21,7 +21,7 @@ from .harness import SCENARIO
 
 
 async def _loop(
-    duration: float, up: MemoryFaults, down: MemoryFaults, stop_after: float | None = None
+    duration: float, up: FaultConfig, down: FaultConfig, stop_after: float | None = None
 ) -> dict[str, Any]:
     base = ServiceConfig()
     cfg = dataclasses.replace(
@@ -83,8 +83,8 @@ def test_lossy_memory_loop_tracks_and_counts_loss() -> None:
     r = asyncio.run(
         _loop(
             6.0,
-            MemoryFaults(loss=0.2, jitter_s=0.02, duplicate=0.02),
-            MemoryFaults(loss=0.2, jitter_s=0.02),
+            FaultConfig(loss=0.2, jitter_ms=20, duplicate=0.02),
+            FaultConfig(loss=0.2, jitter_ms=20),
         )
     )
     assert r["code"] == 0
@@ -99,8 +99,8 @@ def test_lossy_memory_loop_tracks_and_counts_loss() -> None:
 
 def test_position_without_attitude_is_not_a_state() -> None:
     """Dropping every ATTITUDE: the service never tracks and never commands."""
-    drop_att = MemoryFaults(drop_if=lambda i, data: len(data) > 7 and data[7] == 30)
-    r = asyncio.run(_loop(60.0, MemoryFaults(), drop_att, stop_after=3.0))
+    drop_att = FaultConfig(drop_if=lambda i, data: len(data) > 7 and data[7] == 30)
+    r = asyncio.run(_loop(60.0, FaultConfig(), drop_att, stop_after=3.0))
     svc = r["svc"]
     assert svc.state.counters.positions > 100 and svc.state.counters.attitudes == 0
     assert svc.steps == 0
