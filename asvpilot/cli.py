@@ -137,11 +137,8 @@ def _apply(cfg: Any, args: argparse.Namespace) -> Any:
 async def _run(cfg: Any, console: Console, dashboard: bool) -> int:
     from asvpilot.service.runner import Service
 
-    lines: list[str] = []
-
     def log(text: str) -> None:
         if dashboard:
-            lines.append(text)
             console.log(escape(text))
         else:
             print(text, flush=True)

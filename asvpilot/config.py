@@ -16,6 +16,7 @@ cannot drift from the code (a test regenerates ``docs/config.md`` and compares).
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import types
@@ -238,12 +239,9 @@ def _convert(tp: Any, value: Any, ctx: _Ctx, meta: Mapping[str, Any]) -> Any:
             return _convert_tagged(non_none, value, ctx)
         if len(non_none) == 1:
             return _convert(non_none[0], value, ctx, meta)
-        errors: list[ConfigError] = []
         for a in non_none:
-            try:
+            with contextlib.suppress(ConfigError):
                 return _convert(a, value, ctx, meta)
-            except ConfigError as exc:
-                errors.append(exc)
         ctx.fail(_type_name(tp) + (f" ({_range_text(meta)})" if _range_text(meta) else ""), value)
     if tp is Any:
         return value

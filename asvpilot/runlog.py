@@ -14,7 +14,15 @@ import numpy as np
 
 from asvpilot.frames import wrap_pi
 
-__all__ = ["COLUMNS", "CsvLog", "TlogWriter", "run_row", "summary_metrics", "write_metrics"]
+__all__ = [
+    "COLUMNS",
+    "CsvLog",
+    "TlogWriter",
+    "error_norm",
+    "run_row",
+    "summary_metrics",
+    "write_metrics",
+]
 
 #: CSV columns of a run (earth-frame errors, heading wrapped; tau commanded and applied).
 COLUMNS = (
@@ -52,13 +60,18 @@ def run_row(
     )  # fmt: skip
 
 
+def error_norm(e_x: np.ndarray, e_y: np.ndarray, e_psi: np.ndarray) -> np.ndarray:
+    """Error norm (41): sqrt(x_e^2 + y_e^2 + psi_e^2) (heading error already wrapped)."""
+    norm: np.ndarray = np.sqrt(e_x**2 + e_y**2 + e_psi**2)
+    return norm
+
+
 def summary_metrics(data: np.ndarray, dt: float, window: tuple[float, float]) -> dict[str, Any]:
     """Figures over a run's rows (``COLUMNS`` order): error norm (41) RMS/max over the
     steady-state ``window``, peak and IAE (rectangle rule, step ``dt``) over the run, and the
     largest applied |tau| per axis."""
     t = data[:, 0]
-    ex, ey, ep = (data[:, COLUMNS.index(c)] for c in ("e_x", "e_y", "e_psi"))
-    en = np.sqrt(ex**2 + ey**2 + ep**2)
+    en = error_norm(*(data[:, COLUMNS.index(c)] for c in ("e_x", "e_y", "e_psi")))
     sel = (t >= window[0] - 1e-9) & (t <= window[1] + 1e-9)
     if not sel.any():
         sel = np.ones_like(t, dtype=bool)

@@ -19,6 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from asvpilot.runlog import error_norm
+
 
 def _load(path: Path) -> dict[str, np.ndarray]:
     with open(path, newline="") as fh:
@@ -49,6 +51,27 @@ def plot_dir(run_dir: Path, out_dir: Path) -> list[Path]:
         plt.close(fig)
         written.append(path)
 
+    def panels(
+        t: np.ndarray,
+        curves: list[list[tuple[np.ndarray, str, dict[str, Any]]]],
+        labels: tuple[str, str, str],
+        title: str,
+        fname: str,
+        legend: bool = False,
+    ) -> None:
+        """Three stacked time plots sharing t (one per axis)."""
+        fig, axes = plt.subplots(3, 1, figsize=(8, 6), sharex=True)
+        for ax, lines, label in zip(axes, curves, labels, strict=True):
+            for y, style, kw in lines:
+                ax.plot(t, y, style, **kw)
+            ax.set_ylabel(label)
+            ax.grid(alpha=0.3)
+        if legend:
+            axes[0].legend(loc="upper right")
+        axes[-1].set_xlabel("t [s]")
+        axes[0].set_title(title)
+        save(fig, fname)
+
     for name, d in runs.items():
         t = d["t"]
         # NED: north up, east to the right
@@ -64,44 +87,38 @@ def plot_dir(run_dir: Path, out_dir: Path) -> list[Path]:
         ax.set_title(f"{name}: trajectory")
         save(fig, f"{name}-trajectory.png")
 
-        fig, axes = plt.subplots(3, 1, figsize=(8, 6), sharex=True)
-        for ax, col, label in zip(
-            axes, ("e_x", "e_y", "e_psi"), ("x_e [m]", "y_e [m]", "psi_e [rad]"), strict=True
-        ):
-            ax.plot(t, d[col], "C0")
-            ax.set_ylabel(label)
-            ax.grid(alpha=0.3)
-        axes[-1].set_xlabel("t [s]")
-        axes[0].set_title(f"{name}: tracking errors (earth frame)")
-        save(fig, f"{name}-errors.png")
-
-        fig, axes = plt.subplots(3, 1, figsize=(8, 6), sharex=True)
-        for ax, col, label in zip(
-            axes, ("u", "v", "r"), ("u [m/s]", "v [m/s]", "r [rad/s]"), strict=True
-        ):
-            ax.plot(t, d[col], "C0")
-            ax.set_ylabel(label)
-            ax.grid(alpha=0.3)
-        axes[-1].set_xlabel("t [s]")
-        axes[0].set_title(f"{name}: body velocities")
-        save(fig, f"{name}-velocities.png")
-
-        fig, axes = plt.subplots(3, 1, figsize=(8, 6), sharex=True)
-        for ax, axis, label in zip(
-            axes, ("u", "v", "r"), ("tau_1 [N]", "tau_2 [N]", "tau_3 [N m]"), strict=True
-        ):
-            ax.plot(t, d[f"tau_cmd_{axis}"], "C1--", lw=1, label="commanded")
-            ax.plot(t, d[f"tau_{axis}"], "C0", lw=1.3, label="applied")
-            ax.set_ylabel(label)
-            ax.grid(alpha=0.3)
-        axes[0].legend(loc="upper right")
-        axes[-1].set_xlabel("t [s]")
-        axes[0].set_title(f"{name}: control forces")
-        save(fig, f"{name}-forces.png")
+        panels(
+            t,
+            [[(d[c], "C0", {})] for c in ("e_x", "e_y", "e_psi")],
+            ("x_e [m]", "y_e [m]", "psi_e [rad]"),
+            f"{name}: tracking errors (earth frame)",
+            f"{name}-errors.png",
+        )
+        panels(
+            t,
+            [[(d[c], "C0", {})] for c in ("u", "v", "r")],
+            ("u [m/s]", "v [m/s]", "r [rad/s]"),
+            f"{name}: body velocities",
+            f"{name}-velocities.png",
+        )
+        panels(
+            t,
+            [
+                [
+                    (d[f"tau_cmd_{a}"], "C1--", {"lw": 1, "label": "commanded"}),
+                    (d[f"tau_{a}"], "C0", {"lw": 1.3, "label": "applied"}),
+                ]
+                for a in "uvr"
+            ],
+            ("tau_1 [N]", "tau_2 [N]", "tau_3 [N m]"),
+            f"{name}: control forces",
+            f"{name}-forces.png",
+            legend=True,
+        )
 
     fig, ax = plt.subplots(figsize=(8, 4))
     for i, (name, d) in enumerate(runs.items()):
-        norm = np.sqrt(d["e_x"] ** 2 + d["e_y"] ** 2 + d["e_psi"] ** 2)
+        norm = error_norm(d["e_x"], d["e_y"], d["e_psi"])
         m = metrics.get(name, {})
         label = name
         if m.get("rms_error_norm_ss") is not None:

@@ -49,10 +49,6 @@ class Saturation:
                     f"actuator limits need tau_min < tau_max per axis, got {lo} >= {hi}"
                 )
 
-    @property
-    def unlimited(self) -> bool:
-        return all(math.isinf(x) for x in self.tau_min + self.tau_max)
-
     def apply(self, t1: float, t2: float, t3: float) -> tuple[Vec3, tuple[bool, bool, bool]]:
         """Clip each axis into its limits; report which were clipped."""
         lo1, lo2, lo3 = self.tau_min

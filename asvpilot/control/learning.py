@@ -174,7 +174,3 @@ class NeuralNetwork:
                 k = self.radius / math.sqrt(d2)
                 for i in range(9):
                     w[i] = c[i] + (w[i] - c[i]) * k
-
-    def norm(self) -> float:
-        """||W||."""
-        return math.sqrt(sum(x * x for x in self.w))

@@ -19,7 +19,6 @@ import hashlib
 import hmac
 import struct
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -264,6 +263,3 @@ class MavCodec:
     def forget_peer(self, sysid: int, compid: int) -> None:
         """Reset sequence tracking for a peer (it rebooted)."""
         self._seq.pop((sysid, compid), None)
-
-
-MessageHandler = Callable[[Any], None]

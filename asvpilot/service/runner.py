@@ -171,7 +171,6 @@ class Service:
         self.tlog: TlogWriter | None = None
         self._tasks: list[asyncio.Task[None]] = []
         self.cpu_start = 0.0
-        self.after_tick: Callable[[float], None] | None = None
         self.vehicle_restarted = False
 
     # ------------------------------------------------------------------ sending
@@ -380,10 +379,6 @@ class Service:
         """Fixed-rate tick from the scheduler."""
         self._housekeeping(now)
         self._step(now)
-        if self.after_tick is not None:
-            # Slow work (the dashboard) runs right after a step, as far from the next
-            # deadline as possible, so that it does not make ticks late.
-            self.after_tick(now)
 
     def _step(self, now: float) -> None:
         self._update_safety(now)

@@ -32,7 +32,7 @@ from collections import deque
 from collections.abc import Callable
 from typing import Literal
 
-__all__ = ["DeadlineScheduler", "LatencyStats", "timerfd_available"]
+__all__ = ["DeadlineScheduler", "LatencyStats"]
 
 Method = Literal["timerfd", "hybrid", "sleep"]
 
@@ -102,11 +102,6 @@ def _get_libc() -> ctypes.CDLL | None:
             return None
         _libc = lib
     return _libc
-
-
-def timerfd_available() -> bool:
-    """True where the timerfd scheduler can run (Linux with a reachable libc)."""
-    return _get_libc() is not None
 
 
 def _ts(t: float) -> _Timespec:

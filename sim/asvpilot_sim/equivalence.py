@@ -8,12 +8,13 @@ float32, and the ``actuator_control`` encoder carries float32 normalised command
 from __future__ import annotations
 
 import struct
+from collections.abc import Callable
 
 from asvpilot.frames import body_to_earth
 from asvpilot.link.setpoint import denormalise, normalise
 from asvpilot.service.vehicle_state import state_from_fields
 
-__all__ = ["float32", "mavlink_actuate", "mavlink_measure"]
+__all__ = ["float32", "mavlink_actuate_for", "mavlink_measure"]
 
 Vec3 = tuple[float, float, float]
 
@@ -36,7 +37,7 @@ def mavlink_measure(eta: Vec3, nu: Vec3) -> tuple[Vec3, Vec3]:
     )
 
 
-def mavlink_actuate_for(force_max: Vec3):  # type: ignore[no-untyped-def]
+def mavlink_actuate_for(force_max: Vec3) -> Callable[[Vec3], Vec3]:
     """tau -> normalised -> float32 (SET_ACTUATOR_CONTROL_TARGET) -> force at the vehicle."""
 
     def actuate(tau: Vec3) -> Vec3:
@@ -44,6 +45,3 @@ def mavlink_actuate_for(force_max: Vec3):  # type: ignore[no-untyped-def]
         return denormalise((float32(u[0]), float32(u[1]), float32(u[2])), force_max)
 
     return actuate
-
-
-mavlink_actuate = mavlink_actuate_for((8.0, 4.0, 2.5))

@@ -271,14 +271,6 @@ def run_controller(
     )
 
 
-def error_norm(log: RunLog) -> np.ndarray:
-    """Error norm (41): sqrt(x_e^2 + y_e^2 + psi_e^2), heading error wrapped."""
-    norm: np.ndarray = np.sqrt(
-        log.column("e_x") ** 2 + log.column("e_y") ** 2 + log.column("e_psi") ** 2
-    )
-    return norm
-
-
 def metrics(log: RunLog, cfg: ScenarioConfig) -> dict[str, Any]:
     """Summary figures of one run (the keys of ``metrics.json``).
 
