@@ -25,6 +25,12 @@ class LinkError(OSError):
     """A link that cannot be opened (port in use, host unknown, ...)."""
 
 
+def _link_error(url: LinkUrl, action: str, exc: OSError) -> LinkError:
+    """A LinkError naming the URL, what failed and why ("address already in use", ...)."""
+    what = "address already in use" if exc.errno == errno.EADDRINUSE else exc.strerror
+    return LinkError(exc.errno, f"{url}: {action}: {what}")
+
+
 def _family(host: str) -> int:
     return socket.AF_INET6 if ":" in host else socket.AF_INET
 
@@ -86,8 +92,7 @@ class UdpTransport(Transport):
                     lambda: _Datagram(self), remote_addr=(u.host, u.port), family=_family(u.host)
                 )
         except OSError as exc:
-            what = "address already in use" if exc.errno == errno.EADDRINUSE else exc.strerror
-            raise LinkError(exc.errno, f"{u}: cannot open UDP socket: {what}") from None
+            raise _link_error(u, "cannot open UDP socket", exc) from None
         self._tr = tr
         sock = tr.get_extra_info("socket")
         if sock is not None:
@@ -200,8 +205,7 @@ class TcpServerTransport(Transport):
         try:
             self._server = await asyncio.start_server(self._client, self.url.host, self.url.port)
         except OSError as exc:
-            what = "address already in use" if exc.errno == errno.EADDRINUSE else exc.strerror
-            raise LinkError(exc.errno, f"{self.url}: cannot listen: {what}") from None
+            raise _link_error(self.url, "cannot listen", exc) from None
 
     async def _client(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
         self._clients.add(writer)
