@@ -28,12 +28,13 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
 from asvpilot.config import param
 from asvpilot.control.base import Saturation
+from asvpilot.control.xp import SCALAR, Namespace
 
 __all__ = [
     "FRAMES",
@@ -553,12 +554,14 @@ def _clip1(x: float) -> float:
 class DeliveredLimits:
     """The controller's actuator limits as the configured allocation models them (issue 11).
 
-    The box (``encoder.force_max``) first, then the allocation's forward model: ``apply``
-    returns the tau the actuators are expected to deliver for the command and flags every axis
-    where that differs from the command by more than ``tol`` [N, N m]. The controller's
-    anti-windup (learning freeze, auxiliary state, PID integral hold) then sees the real
-    clipping (mixer scaling, thrust-curve limits), not only the box. For the Cybership II
-    thrusters the advance speed matters: set :attr:`nu` to the body velocity before a step.
+    The box (``encoder.force_max``) first, then the allocation's forward model: ``limit``
+    returns the tau the actuators are expected to deliver for the command, flags every axis
+    where that differs from the command by more than ``tol`` [N, N m], and returns the
+    allocation itself: the controller's step report carries it to the encoder (and offline to
+    the actuator chain), so the allocation runs once per tick. The controller's anti-windup
+    (learning freeze, auxiliary state, PID integral hold) sees the real clipping (mixer
+    scaling, thrust-curve limits), not only the box. For the Cybership II thrusters the
+    advance speed matters: ``limit`` takes the body velocity as an argument.
     """
 
     def __init__(
@@ -575,7 +578,8 @@ class DeliveredLimits:
         self.channels = channels
         self.thrusters = thrusters
         self.tol = tol
-        self.nu: Vec3 = (0.0, 0.0, 0.0)
+        self.calls = 0
+        """Allocations computed so far (tools/bench shows one per control tick)."""
 
     @property
     def tau_min(self) -> Vec3:
@@ -585,18 +589,30 @@ class DeliveredLimits:
     def tau_max(self) -> Vec3:
         return self.box.tau_max
 
-    def apply(self, t1: float, t2: float, t3: float) -> tuple[Vec3, tuple[bool, bool, bool]]:
+    def apply(
+        self, t1: float, t2: float, t3: float, nu: Vec3 = (0.0, 0.0, 0.0)
+    ) -> tuple[Vec3, tuple[bool, bool, bool]]:
         """Delivered tau and per-axis clipped flags for the command (t1, t2, t3)."""
+        tau, flags, _ = self.limit(SCALAR, t1, t2, t3, nu)
+        return tau, flags
+
+    def limit(
+        self, xp: Namespace, t1: Any, t2: Any, t3: Any, nu: Any
+    ) -> tuple[Vec3, tuple[bool, bool, bool], Allocation | ThrusterAllocation]:
+        """(delivered tau, per-axis clipped flags, the allocation) for the command at body
+        velocity ``nu``. Scalar only (the batch simulator has no allocation)."""
         boxed, flags = self.box.apply(t1, t2, t3)
+        self.calls += 1
+        a: Allocation | ThrusterAllocation
         if self.channels is not None:
-            d = self.channels.allocate(boxed).delivered
+            a = self.channels.allocate(boxed)
         else:
             assert self.thrusters is not None
-            d = self.thrusters.allocate(boxed, self.nu).delivered
-        cmd = (t1, t2, t3)
+            a = self.thrusters.allocate(boxed, nu)
+        d = a.delivered
         out = (
-            flags[0] or abs(cmd[0] - d[0]) > self.tol,
-            flags[1] or abs(cmd[1] - d[1]) > self.tol,
-            flags[2] or abs(cmd[2] - d[2]) > self.tol,
+            flags[0] or abs(t1 - d[0]) > self.tol,
+            flags[1] or abs(t2 - d[1]) > self.tol,
+            flags[2] or abs(t3 - d[2]) > self.tol,
         )
-        return d, out
+        return d, out, a

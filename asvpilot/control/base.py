@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import NamedTuple, Protocol
+from typing import Any, NamedTuple, Protocol
 
+from asvpilot.control.xp import SCALAR, Namespace
 from asvpilot.trajectory import Reference
 
 Vec3 = tuple[float, float, float]
@@ -33,6 +34,10 @@ class StepReport(NamedTuple):
     """The NN weights W after this step's update (empty for other controllers)."""
     saturated: tuple[bool, bool, bool]
     """Per axis: was the commanded value clipped?"""
+    actuation: Any = None
+    """What the limits computed to deliver ``tau`` (an allocation, see
+    ``asvpilot.allocation.DeliveredLimits``), handed on to the encoder so that the allocation
+    runs once per tick; None for a plain box."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -51,22 +56,18 @@ class Saturation:
 
     def apply(self, t1: float, t2: float, t3: float) -> tuple[Vec3, tuple[bool, bool, bool]]:
         """Clip each axis into its limits; report which were clipped."""
+        tau, flags, _ = self.limit(SCALAR, t1, t2, t3, (0.0, 0.0, 0.0))
+        return tau, flags
+
+    def limit(self, xp: Namespace, t1: Any, t2: Any, t3: Any, nu: Any) -> tuple[Any, Any, Any]:
+        """The box as a kernel: (clipped tau, per-axis clipped flags, None)."""
         lo1, lo2, lo3 = self.tau_min
         hi1, hi2, hi3 = self.tau_max
-        s1 = s2 = s3 = False
-        if t1 > hi1:
-            t1, s1 = hi1, True
-        elif t1 < lo1:
-            t1, s1 = lo1, True
-        if t2 > hi2:
-            t2, s2 = hi2, True
-        elif t2 < lo2:
-            t2, s2 = lo2, True
-        if t3 > hi3:
-            t3, s3 = hi3, True
-        elif t3 < lo3:
-            t3, s3 = lo3, True
-        return (t1, t2, t3), (s1, s2, s3)
+        clip = xp.clip
+        a1 = clip(t1, lo1, hi1)
+        a2 = clip(t2, lo2, hi2)
+        a3 = clip(t3, lo3, hi3)
+        return (a1, a2, a3), (a1 != t1, a2 != t2, a3 != t3), None
 
 
 class Limits(Protocol):
@@ -84,8 +85,10 @@ class Limits(Protocol):
         """Upper bound of that box, per axis."""
         ...
 
-    def apply(self, t1: float, t2: float, t3: float) -> tuple[Vec3, tuple[bool, bool, bool]]:
-        """tau as applied and, per axis, whether it differs from the command (clipped)."""
+    def limit(self, xp: Namespace, t1: Any, t2: Any, t3: Any, nu: Any) -> tuple[Any, Any, Any]:
+        """(tau as applied, per axis whether it differs from the command (clipped), what was
+        computed to deliver it: an allocation, or None). ``nu`` is the measured body velocity
+        (the propellers' advance speed); ``xp`` the namespace of the components."""
         ...
 
 

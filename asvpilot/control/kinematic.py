@@ -33,14 +33,16 @@ Both come with their exact derivative (chain rule through the bound).
 from __future__ import annotations
 
 import math
-from typing import Literal
+from typing import Any, Literal
 
-from asvpilot.frames import wrap_pi
+import numpy as np
+
+from asvpilot.control.xp import SCALAR, Namespace
 from asvpilot.trajectory import Reference
 
 Vec3 = tuple[float, float, float]
 
-__all__ = ["KinematicLaw", "bend", "body_error", "error_rate"]
+__all__ = ["KinematicLaw", "bend", "body_error", "body_error_xp", "error_rate"]
 
 Shaping = Literal["feedback", "saturate"]
 
@@ -48,22 +50,32 @@ Shaping = Literal["feedback", "saturate"]
 def bend(x: float, m: float) -> tuple[float, float]:
     """``(b(x), b'(x))`` of the feedback bound: identity for ``|x| <= m/2``, then a tanh
     that approaches ``+/- m`` with slope 1 at the knee (C1)."""
+    return bend_xp(SCALAR, x, m)
+
+
+def bend_xp(xp: Namespace, x: Any, m: Any) -> tuple[Any, Any]:
+    """:func:`bend` over the array namespace ``xp`` (kernel)."""
     h = 0.5 * m
-    a = abs(x)
-    if a <= h:
-        return x, 1.0
-    t = math.tanh((a - h) / h)
+    a = xp.abs(x)
+    t = xp.tanh((a - h) / h)
     y = h + h * t
-    return (y if x > 0.0 else -y), 1.0 - t * t
+    inside = a <= h
+    return xp.where(inside, x, xp.where(x > 0.0, y, -y)), xp.where(inside, 1.0, 1.0 - t * t)
 
 
 def body_error(x: float, y: float, psi: float, ref: Reference) -> Vec3:
     """e_eta = J(psi)^T (eta - eta_d) of eq. (5), heading error wrapped to (-pi, pi]."""
-    c = math.cos(psi)
-    s = math.sin(psi)
+    e = body_error_xp(SCALAR, x, y, psi, ref)
+    return e[0], e[1], e[2]
+
+
+def body_error_xp(xp: Namespace, x: Any, y: Any, psi: Any, ref: Any) -> tuple[Any, Any, Any]:
+    """:func:`body_error` over ``xp`` (kernel); ``ref`` has floats or (N,) arrays."""
+    c = xp.cos(psi)
+    s = xp.sin(psi)
     xe = x - ref.x_d
     ye = y - ref.y_d
-    return c * xe + s * ye, -s * xe + c * ye, wrap_pi(psi - ref.psi_d)
+    return c * xe + s * ye, -s * xe + c * ye, xp.wrap_pi(psi - ref.psi_d)
 
 
 def error_rate(e: Vec3, nu: Vec3, u_d: float, r_d: float) -> Vec3:
@@ -75,6 +87,70 @@ def error_rate(e: Vec3, nu: Vec3, u_d: float, r_d: float) -> Vec3:
         v - r * ex + u_d * math.sin(ep),
         r - r_d,
     )
+
+
+def _parts(xp: Namespace, law: KinematicLaw, e: Any, nu: Any, ref: Any) -> tuple[Any, ...]:
+    """Feed-forward, feedback and their exact time derivatives of (13) through (6)."""
+    ex, ey, ep = e
+    u, v, r = nu
+    u_d = ref.u_d
+    r_d = ref.r_d
+    ce = xp.cos(ep)
+    se = xp.sin(ep)
+    k1, k2, k3 = law.k1, law.k2, law.k3
+    exd = u + r * ey - u_d * ce
+    eyd = v - r * ex + u_d * se
+    epd = r - r_d
+    return (
+        u_d * ce,
+        -u_d * se,
+        r_d,
+        -k1 * ex,
+        -k2 * ey,
+        -k3 * ep,
+        ref.u_d_dot * ce - u_d * se * epd,
+        -ref.u_d_dot * se - u_d * ce * epd,
+        ref.r_d_dot,
+        -k1 * exd,
+        -k2 * eyd,
+        -k3 * epd,
+    )
+
+
+def _unbounded(xp: Namespace, m: Any, p: tuple[Any, ...]) -> tuple[Any, ...]:
+    ff_u, ff_v, ff_r, fb_u, fb_v, fb_r, dff_u, dff_v, dff_r, dfb_u, dfb_v, dfb_r = p
+    return (
+        ff_u + fb_u, ff_v + fb_v, ff_r + fb_r, dff_u + dfb_u, dff_v + dfb_v, dff_r + dfb_r,
+    )  # fmt: skip
+
+
+def _feedback(xp: Namespace, m: Any, p: tuple[Any, ...]) -> tuple[Any, ...]:
+    ff_u, ff_v, ff_r, fb_u, fb_v, fb_r, dff_u, dff_v, dff_r, dfb_u, dfb_v, dfb_r = p
+    bu, su = bend_xp(xp, fb_u, m[0])
+    bv, sv = bend_xp(xp, fb_v, m[1])
+    br, sr = bend_xp(xp, fb_r, m[2])
+    return (
+        ff_u + bu, ff_v + bv, ff_r + br,
+        dff_u + su * dfb_u, dff_v + sv * dfb_v, dff_r + sr * dfb_r,
+    )  # fmt: skip
+
+
+def _saturate(xp: Namespace, m: Any, p: tuple[Any, ...]) -> tuple[Any, ...]:
+    ff_u, ff_v, ff_r, fb_u, fb_v, fb_r, dff_u, dff_v, dff_r, dfb_u, dfb_v, dfb_r = p
+    mu, mv, mr = m
+    tu = xp.tanh((ff_u + fb_u) / mu)
+    tv = xp.tanh((ff_v + fb_v) / mv)
+    tr = xp.tanh((ff_r + fb_r) / mr)
+    return (
+        mu * tu, mv * tv, mr * tr,
+        (1.0 - tu * tu) * (dff_u + dfb_u),
+        (1.0 - tv * tv) * (dff_v + dfb_v),
+        (1.0 - tr * tr) * (dff_r + dfb_r),
+    )  # fmt: skip
+
+
+def _positive(values: Any) -> bool:
+    return bool(np.all(np.asarray(values, dtype=float) > 0))
 
 
 class KinematicLaw:
@@ -90,9 +166,22 @@ class KinematicLaw:
         Chain rule through (6) and (13), or a backward difference of nu_c over ``dt``.
     shaping : "feedback" or "saturate"
         How ``nu_max`` bounds the command (see module docstring).
+    xp : array namespace
+        :data:`~asvpilot.control.xp.SCALAR` (floats) or ``NUMPY`` (gains may be (N,) arrays).
     """
 
-    __slots__ = ("_prev", "k1", "k2", "k3", "nu_c_dot_mode", "nu_max", "shaping")
+    __slots__ = (
+        "_prev",
+        "_shape",
+        "k1",
+        "k2",
+        "k3",
+        "nu_c_dot_mode",
+        "nu_max",
+        "numeric",
+        "shaping",
+        "xp",
+    )  # fmt: skip
 
     def __init__(
         self,
@@ -101,76 +190,44 @@ class KinematicLaw:
         nu_max: Vec3 | None = None,
         nu_c_dot: Literal["exact", "numeric"] = "exact",
         shaping: Shaping = "feedback",
+        xp: Namespace = SCALAR,
     ) -> None:
-        if not all(g > 0 for g in k):
+        if not _positive(k):
             raise ValueError(f"kinematic gains k must be > 0, got {k}")
-        if nu_max is not None and not all(m > 0 for m in nu_max):
+        if nu_max is not None and not _positive(nu_max):
             raise ValueError(f"nu_max must be > 0 per axis, got {nu_max}")
-        self.k1, self.k2, self.k3 = (float(g) for g in k)
+        self.k1, self.k2, self.k3 = k
         self.nu_max = nu_max
         if nu_c_dot not in ("exact", "numeric"):
             raise ValueError(f"nu_c_dot must be 'exact' or 'numeric', got {nu_c_dot!r}")
         if shaping not in ("feedback", "saturate"):
             raise ValueError(f"shaping must be 'feedback' or 'saturate', got {shaping!r}")
         self.nu_c_dot_mode = nu_c_dot
+        self.numeric = nu_c_dot == "numeric"
         self.shaping: Shaping = shaping
-        self._prev: Vec3 | None = None
+        self._shape = (
+            _unbounded if nu_max is None else (_feedback if shaping == "feedback" else _saturate)
+        )
+        self.xp = xp
+        self._prev: Any = None
 
     def reset(self) -> None:
         self._prev = None
 
-    def command(self, e: Vec3, nu: Vec3, ref: Reference, dt: float) -> tuple[Vec3, Vec3]:
-        """Return (nu_c, nu_c_dot) for body error ``e``, measured ``nu`` and reference ``ref``."""
-        ex, ey, ep = e
-        u_d = ref.u_d
-        r_d = ref.r_d
-        ce = math.cos(ep)
-        se = math.sin(ep)
-        fb_u = -self.k1 * ex
-        fb_v = -self.k2 * ey
-        fb_r = -self.k3 * ep
-        ff_u = u_d * ce
-        ff_v = -u_d * se
-        ff_r = r_d
-        if self.nu_c_dot_mode == "exact":
-            u, v, r = nu
-            exd = u + r * ey - u_d * ce
-            eyd = v - r * ex + u_d * se
-            epd = r - r_d
-            dfb_u = -self.k1 * exd
-            dfb_v = -self.k2 * eyd
-            dfb_r = -self.k3 * epd
-            dff_u = ref.u_d_dot * ce - u_d * se * epd
-            dff_v = -ref.u_d_dot * se - u_d * ce * epd
-            dff_r = ref.r_d_dot
-        else:
-            dfb_u = dfb_v = dfb_r = dff_u = dff_v = dff_r = 0.0
-        if self.nu_max is None:
-            nu_c = (ff_u + fb_u, ff_v + fb_v, ff_r + fb_r)
-            du, dv, dr = dff_u + dfb_u, dff_v + dfb_v, dff_r + dfb_r
-        elif self.shaping == "feedback":
-            mu, mv, mr = self.nu_max
-            bu, su = bend(fb_u, mu)
-            bv, sv = bend(fb_v, mv)
-            br, sr = bend(fb_r, mr)
-            nu_c = (ff_u + bu, ff_v + bv, ff_r + br)
-            du, dv, dr = dff_u + su * dfb_u, dff_v + sv * dfb_v, dff_r + sr * dfb_r
-        else:
-            mu, mv, mr = self.nu_max
-            tu = math.tanh((ff_u + fb_u) / mu)
-            tv = math.tanh((ff_v + fb_v) / mv)
-            tr = math.tanh((ff_r + fb_r) / mr)
-            nu_c = (mu * tu, mv * tv, mr * tr)
-            du = (1.0 - tu * tu) * (dff_u + dfb_u)
-            dv = (1.0 - tv * tv) * (dff_v + dfb_v)
-            dr = (1.0 - tr * tr) * (dff_r + dfb_r)
-        if self.nu_c_dot_mode == "numeric":
+    def command(self, e: Any, nu: Any, ref: Any, dt: float) -> tuple[Any, Any]:
+        """Return (nu_c, nu_c_dot) for body error ``e``, measured ``nu`` and reference ``ref``.
+
+        The kernel of (13): components are floats or (N,) arrays, as ``xp`` is bound.
+        """
+        xp = self.xp
+        uc, vc, rc, du, dv, dr = self._shape(xp, self.nu_max, _parts(xp, self, e, nu, ref))
+        if self.numeric:
             prev = self._prev
             if prev is None or dt <= 0.0:
-                du = dv = dr = 0.0
+                du = dv = dr = xp.zeros_like(uc)
             else:
-                du = (nu_c[0] - prev[0]) / dt
-                dv = (nu_c[1] - prev[1]) / dt
-                dr = (nu_c[2] - prev[2]) / dt
-            self._prev = nu_c
-        return nu_c, (du, dv, dr)
+                du = (uc - prev[0]) / dt
+                dv = (vc - prev[1]) / dt
+                dr = (rc - prev[2]) / dt
+            self._prev = (uc, vc, rc)
+        return (uc, vc, rc), (du, dv, dr)

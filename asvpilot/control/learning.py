@@ -29,9 +29,11 @@ other laws). tau at step k uses W_k; the update happens after tau is computed.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
-from typing import Literal
+from operator import mul
+from typing import Any, Literal
+
+from asvpilot.control.xp import SCALAR, Namespace
 
 Vec9 = tuple[float, ...]
 
@@ -66,6 +68,7 @@ class NeuralNetwork:
 
     __slots__ = (
         "_diag",
+        "_gain",
         "_gamma",
         "box_hi",
         "box_lo",
@@ -75,12 +78,16 @@ class NeuralNetwork:
         "learning",
         "n",
         "normalised",
+        "proj_ball",
+        "proj_box",
         "radius",
         "sigma",
+        "sigma_on",
         "w",
         "w0",
         "w_max",
         "w_min",
+        "xp",
     )
 
     def __init__(
@@ -99,6 +106,7 @@ class NeuralNetwork:
         lo: Sequence[float] | None = None,
         hi: Sequence[float] | None = None,
         normalised: bool = False,
+        xp: Namespace = SCALAR,
     ) -> None:
         if len(w0) != 9:
             raise ValueError("w0 needs 9 values")
@@ -163,67 +171,58 @@ class NeuralNetwork:
         self.box_lo = [float(x) for x in lo] if lo is not None else None
         self.box_hi = [float(x) for x in hi] if hi is not None else None
         self.normalised = bool(normalised)
-        self.w = list(self.w0)
+        self.sigma_on = law == "sigma"
+        self._gain = None if self._diag is None else self._diag + self.gamma_extra
+        self.proj_box = law == "projection" and self.w_min is not None
+        self.proj_ball = law == "projection" and radius is not None
+        self.xp: Namespace = xp
         self.learning = True
-        self._project()
+        self.w: list[Any] = self._project(list(self.w0))
 
     def reset(self) -> None:
-        self.w = list(self.w0)
-        self._project()
+        self.w = self._project(list(self.w0))
 
-    def update(self, grad: Vec9, dt: float, y_norm2: float = 0.0) -> None:
+    def update(self, grad: Sequence[Any], dt: float, y_norm2: Any = 0.0) -> None:
         """One explicit Euler step of the learning law; ``grad`` is ``Y^T e_c`` (n values).
 
-        ``y_norm2`` is ``||Y||^2`` (Frobenius), used by the normalised law only.
+        ``y_norm2`` is ``||Y||^2`` (Frobenius), used by the normalised law only. A kernel:
+        weights and gradient are floats or (N,) arrays, as ``xp`` is bound.
         """
         if not self.learning or dt <= 0.0:
             return
         w = self.w
-        if self.normalised:
-            dt = dt / (1.0 + y_norm2)
-        if self.law == "sigma":
+        h: Any = dt / (1.0 + y_norm2) if self.normalised else dt
+        if self.sigma_on:
             s = self.sigma
-            g = [grad[i] - s * w[i] for i in range(self.n)]
-        else:
-            g = list(grad)
-        diag = self._diag
-        if diag is not None:
-            for i in range(9):
-                w[i] += dt * diag[i] * g[i]
+            grad = [gi - s * wi for gi, wi in zip(grad, w, strict=True)]
+        gain = self._gain
+        if gain is not None:  # diagonal Gamma (with the extra gains)
+            new = [wi + h * ki * gi for wi, ki, gi in zip(w, gain, grad, strict=True)]
         else:
             mat = self._gamma
             assert mat is not None
-            step = [dt * sum(mat[i][j] * g[j] for j in range(9)) for i in range(9)]
-            for i in range(9):
-                w[i] += step[i]
-        for j, gj in enumerate(self.gamma_extra):
-            w[9 + j] += dt * gj * g[9 + j]
-        self._project()
+            new = [w[i] + h * sum(map(mul, mat[i], grad[:9])) for i in range(9)]
+            new += [w[9 + j] + h * gj * grad[9 + j] for j, gj in enumerate(self.gamma_extra)]
+        self.w = self._project(new)
 
-    def _project(self) -> None:
-        w = self.w
+    def _project(self, w: list[Any]) -> list[Any]:
+        """The box (if any), then the projection law's box and ball (kernel)."""
         if self.box_lo is not None and self.box_hi is not None:
-            for i, (blo, bhi) in enumerate(zip(self.box_lo, self.box_hi, strict=True)):
-                if w[i] < blo:
-                    w[i] = blo
-                elif w[i] > bhi:
-                    w[i] = bhi
-        if self.law != "projection":
-            return
-        if self.w_min is not None and self.w_max is not None:
+            w = self.xp.clip_all(w, self.box_lo, self.box_hi)
+        if self.proj_box:
             lo, hi = self.w_min, self.w_max
-            for i in range(9):
-                if w[i] < lo[i]:
-                    w[i] = lo[i]
-                elif w[i] > hi[i]:
-                    w[i] = hi[i]
-        if self.radius is not None:
+            assert lo is not None and hi is not None
+            w = self.xp.clip_all(w[:9], lo, hi) + w[9:]
+        if self.proj_ball:
+            xp = self.xp
             c = self.center
-            d2 = 0.0
+            rad = self.radius
+            assert rad is not None
+            d2: Any = 0.0
             for i in range(9):
                 d = w[i] - c[i]
                 d2 += d * d
-            if d2 > self.radius * self.radius:
-                k = self.radius / math.sqrt(d2)
-                for i in range(9):
-                    w[i] = c[i] + (w[i] - c[i]) * k
+            out = d2 > rad * rad
+            k = rad / xp.sqrt(xp.where(out, d2, rad * rad))
+            w = [xp.where(out, c[i] + (w[i] - c[i]) * k, w[i]) for i in range(9)] + w[9:]
+        return w

@@ -25,22 +25,29 @@ One step, in order:
 ``off``
     learns from the full e_c, as the paper does (it has no saturation).
 
-There is one step function, the composition of the pieces; a fused variant was ~1.7x faster
-but covered only some options (``docs/deviations.md``), and the composed step costs a few
-microseconds, far below any control period.
+There is one step function, the composition of the pieces, written once over an array namespace
+(:mod:`asvpilot.control.xp`): bound to floats it is the service's and the offline runner's
+controller, bound to (N,) arrays the sweeps' (``asvpilot_sim.batch``). Options pick the
+pieces' kernels at construction; nothing in the step compares strings.
 """
 
 from __future__ import annotations
 
-import math
-from typing import Literal
+from collections.abc import Sequence
+from operator import mul
+from typing import Any, Literal
 
 from asvpilot.control.base import Limits, Saturation, StepReport
-from asvpilot.control.kinematic import KinematicLaw, body_error
+from asvpilot.control.kinematic import KinematicLaw, body_error_xp
 from asvpilot.control.learning import NeuralNetwork
-from asvpilot.control.regressor import extra_features, regressor_dot, regressor_transpose_dot
+from asvpilot.control.regressor import (
+    N_BIAS,
+    extra_features_xp,
+    regressor_dot,
+    regressor_transpose_dot,
+)
 from asvpilot.control.robust import RobustTerm
-from asvpilot.trajectory import Reference
+from asvpilot.control.xp import SCALAR, Namespace
 
 Vec3 = tuple[float, float, float]
 
@@ -82,15 +89,20 @@ class NNController:
     __slots__ = (
         "K_c",
         "_aux",
+        "_aw",
+        "_splits",
         "anti_windup",
         "aux_mass_min",
         "bias",
         "damping_terms",
         "kinematic",
+        "n_bias",
+        "n_extra",
         "name",
         "network",
         "robust",
         "saturation",
+        "xp",
     )
 
     def __init__(
@@ -106,6 +118,7 @@ class NNController:
         bias: RegressorBias = "none",
         aux_mass_min: float = 1.0,
         name: str = "nn",
+        xp: Namespace = SCALAR,
     ) -> None:
         if not all(k > 0 for k in K_c):
             raise ValueError(f"K_c must be > 0 per axis, got {K_c}")
@@ -115,25 +128,27 @@ class NNController:
             raise ValueError(f"bias must be one of {REGRESSOR_BIAS}, got {bias!r}")
         if not aux_mass_min > 0:
             raise ValueError("aux_mass_min must be > 0")
-        n_extra = sum(
-            len(f)
-            for f in extra_features(
-                (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0, damping=damping_terms, bias=bias
-            )
+        self.n_bias = N_BIAS[bias]
+        f1, f2, f3 = extra_features_xp(
+            SCALAR, (0.0,) * 3, (0.0,) * 3, 1.0, 0.0, damping=damping_terms, n_bias=self.n_bias
         )
-        if network.n != 9 + n_extra:
-            raise ValueError(f"the network needs {9 + n_extra} weights, has {network.n}")
+        self.n_extra = len(f1) + len(f2) + len(f3)
+        self._splits = (9 + len(f1), 9 + len(f1) + len(f2))
+        if network.n != 9 + self.n_extra:
+            raise ValueError(f"the network needs {9 + self.n_extra} weights, has {network.n}")
         self.name = name
         self.kinematic = kinematic
         self.network = network
         self.robust = robust
         self.K_c = K_c
-        self.saturation = saturation or Saturation()
+        self.saturation: Limits = saturation or Saturation()
         self.anti_windup: AntiWindup = anti_windup
+        self._aw = _ANTI_WINDUP[anti_windup]
         self.damping_terms = damping_terms
         self.bias: RegressorBias = bias
         self.aux_mass_min = float(aux_mass_min)
-        self._aux = [0.0, 0.0, 0.0]
+        self._aux: list[Any] = [0.0, 0.0, 0.0]
+        self.xp = xp
 
     def reset(self) -> None:
         self.kinematic.reset()
@@ -143,66 +158,99 @@ class NNController:
     def set_learning(self, enabled: bool) -> None:
         self.network.learning = enabled
 
-    def step(self, eta: Vec3, nu: Vec3, ref: Reference, dt: float) -> StepReport:
-        """One control step: (5), (13), (15), (22), (21) with (26), saturation, (38)."""
-        e = body_error(eta[0], eta[1], eta[2], ref)
+    def step(self, eta: Any, nu: Any, ref: Any, dt: float) -> StepReport:
+        """One control step: (5), (13), (15), (22), (21) with (26), saturation, (38).
+
+        A kernel: the components of ``eta``, ``nu`` and ``ref`` are floats (scalar binding)
+        or (N,) arrays (batch binding).
+        """
+        xp = self.xp
+        psi = eta[2]
+        e = body_error_xp(xp, eta[0], eta[1], psi, ref)
         nu_c, nu_c_dot = self.kinematic.command(e, nu, ref, dt)
         e_c = (nu_c[0] - nu[0], nu_c[1] - nu[1], nu_c[2] - nu[2])
         net = self.network
         w = net.w
         t_nn = regressor_dot(nu, nu_c, nu_c_dot, w[:9])
-        if net.n > 9:
-            f1, f2, f3 = extra_features(
-                nu, nu_c, eta[2], damping=self.damping_terms, bias=self.bias
-            )
-            n1, n2 = 9 + len(f1), 9 + len(f1) + len(f2)
-            x1 = sum([a * b for a, b in zip(f1, w[9:n1], strict=True)])
-            x2 = sum([a * b for a, b in zip(f2, w[n1:n2], strict=True)])
-            x3 = sum([a * b for a, b in zip(f3, w[n2:], strict=True)])
-        else:
-            f1 = f2 = f3 = []
-            x1 = x2 = x3 = 0.0
         g = self.robust.gamma(e_c, e)
         kc = self.K_c
-        cmd = (
-            kc[0] * e_c[0] + t_nn[0] + x1 - g[0],
-            kc[1] * e_c[1] + t_nn[1] + x2 - g[1],
-            kc[2] * e_c[2] + t_nn[2] + x3 - g[2],
-        )
-        tau, sat = self.saturation.apply(cmd[0], cmd[1], cmd[2])
-        aw = self.anti_windup
-        e_l = e_c
-        if aw == "freeze":
-            if sat[0] or sat[1] or sat[2]:
-                e_l = (
-                    0.0 if sat[0] else e_c[0],
-                    0.0 if sat[1] else e_c[1],
-                    0.0 if sat[2] else e_c[2],
-                )
-        elif aw == "auxiliary":
-            z = self._aux
-            e_l = (e_c[0] - z[0], e_c[1] - z[1], e_c[2] - z[2])
-            if dt > 0.0:
-                floor = self.aux_mass_min
-                mass = (max(w[0], floor), max(w[1], floor), max(w[3], floor))
-                for i in range(3):
-                    z[i] += dt * (-(kc[i] + 1.0) * z[i] - (tau[i] - cmd[i])) / mass[i]
-        elif aw != "off":
-            raise ValueError(f"unknown anti_windup {aw!r}")
+        if self.n_extra:
+            f1, f2, f3 = extra_features_xp(
+                xp, nu, nu_c, xp.cos(psi), xp.sin(psi),
+                damping=self.damping_terms, n_bias=self.n_bias,
+            )  # fmt: skip
+            n1, n2 = self._splits
+            cmd = (
+                kc[0] * e_c[0] + t_nn[0] + _dot(f1, w[9:n1]) - g[0],
+                kc[1] * e_c[1] + t_nn[1] + _dot(f2, w[n1:n2]) - g[1],
+                kc[2] * e_c[2] + t_nn[2] + _dot(f3, w[n2:]) - g[2],
+            )
+        else:
+            f1 = f2 = f3 = []
+            cmd = (
+                kc[0] * e_c[0] + t_nn[0] - g[0],
+                kc[1] * e_c[1] + t_nn[1] - g[1],
+                kc[2] * e_c[2] + t_nn[2] - g[2],
+            )
+        tau, sat, act = self.saturation.limit(xp, cmd[0], cmd[1], cmd[2], nu)
+        e_l = self._aw(self, xp, e_c, sat, tau, cmd, w, dt)
         if net.learning:
-            grad: tuple[float, ...] = regressor_transpose_dot(nu, nu_c, nu_c_dot, e_l)
-            if f1 or f2 or f3:
+            grad: Sequence[Any] = regressor_transpose_dot(nu, nu_c, nu_c_dot, e_l)
+            if self.n_extra:
                 l1, l2, l3 = e_l
-                grad = (*grad, *[a * l1 for a in f1], *[a * l2 for a in f2], *[a * l3 for a in f3])
-            y2 = 0.0
+                grad = [*grad, *[a * l1 for a in f1], *[a * l2 for a in f2],
+                        *[a * l3 for a in f3]]  # fmt: skip
+            y2: Any = 0.0
             if net.normalised:
-                y2 = _paper_norm2(nu, nu_c, nu_c_dot) + sum([a * a for a in f1 + f2 + f3])
+                f = f1 + f2 + f3
+                y2 = _paper_norm2(nu, nu_c, nu_c_dot) + _dot(f, f)
             net.update(grad, dt, y2)
         wt = tuple(net.w)
-        return StepReport(cmd, tau, e, e_c, nu_c, math.sqrt(sum(x * x for x in wt)), wt, sat)
+        return StepReport(cmd, tau, e, e_c, nu_c, xp.sqrt(_dot(wt, wt)), wt, sat, act)
 
 
-def _paper_norm2(nu: Vec3, nu_c: Vec3, nu_c_dot: Vec3) -> float:
+def _dot(f: Sequence[Any], w: Sequence[Any]) -> Any:
+    """``sum(a * b)`` over two equal-length sequences, left to right from 0."""
+    return sum(map(mul, f, w))
+
+
+def _aw_off(
+    ctl: NNController, xp: Namespace, e_c: Any, sat: Any, tau: Any, cmd: Any, w: Any, dt: float
+) -> Any:
+    """Anti-windup ``off``: learn from the full e_c."""
+    return e_c
+
+
+def _aw_freeze(
+    ctl: NNController, xp: Namespace, e_c: Any, sat: Any, tau: Any, cmd: Any, w: Any, dt: float
+) -> Any:
+    """Anti-windup ``freeze``: a clipped axis contributes nothing to the update."""
+    where = xp.where
+    return where(sat[0], 0.0, e_c[0]), where(sat[1], 0.0, e_c[1]), where(sat[2], 0.0, e_c[2])
+
+
+def _aw_auxiliary(
+    ctl: NNController, xp: Namespace, e_c: Any, sat: Any, tau: Any, cmd: Any, w: Any, dt: float
+) -> Any:
+    """Anti-windup ``auxiliary``: learn from e_c - z, ``M_hat z_dot = -(K_c + 1) z - (tau -
+    tau_cmd)`` (explicit Euler), M_hat the network's diagonal mass estimates (floored)."""
+    z = ctl._aux
+    e_l = (e_c[0] - z[0], e_c[1] - z[1], e_c[2] - z[2])
+    if dt > 0.0:
+        fl = ctl.aux_mass_min
+        where = xp.where
+        mass = (where(fl > w[0], fl, w[0]), where(fl > w[1], fl, w[1]), where(fl > w[3], fl, w[3]))
+        kc = ctl.K_c
+        ctl._aux = [
+            z[i] + dt * (-(kc[i] + 1.0) * z[i] - (tau[i] - cmd[i])) / mass[i] for i in range(3)
+        ]
+    return e_l
+
+
+_ANTI_WINDUP = {"off": _aw_off, "freeze": _aw_freeze, "auxiliary": _aw_auxiliary}
+
+
+def _paper_norm2(nu: Any, nu_c: Any, nu_c_dot: Any) -> Any:
     """Squared Frobenius norm of the 3x9 regressor (18)."""
     u, v, r = nu
     uc, vc, rc = nu_c

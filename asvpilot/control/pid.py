@@ -17,12 +17,11 @@ damping; yaw: m33, d33(0)), and the three closed-loop poles are placed at ``-ome
 
 from __future__ import annotations
 
-import math
+from typing import Any
 
 from asvpilot.control.base import Limits, Saturation, StepReport
-from asvpilot.frames import wrap_pi
+from asvpilot.control.xp import SCALAR, Namespace
 from asvpilot.model import VesselParams
-from asvpilot.trajectory import Reference
 
 Vec3 = tuple[float, float, float]
 
@@ -44,9 +43,20 @@ def pole_placement_gains(p: VesselParams, omega: Vec3) -> tuple[Vec3, Vec3, Vec3
 
 
 class PIDController:
-    """Earth-frame PID (39) whose output is rotated into the body frame."""
+    """Earth-frame PID (39) whose output is rotated into the body frame (a kernel over ``xp``:
+    floats for one vessel, (N,) arrays for a batch)."""
 
-    __slots__ = ("K_D", "K_I", "K_P", "_integral", "anti_windup", "learning", "name", "saturation")
+    __slots__ = (
+        "K_D",
+        "K_I",
+        "K_P",
+        "_integral",
+        "anti_windup",
+        "learning",
+        "name",
+        "saturation",
+        "xp",
+    )
 
     def __init__(
         self,
@@ -57,13 +67,15 @@ class PIDController:
         saturation: Limits | None = None,
         anti_windup: bool = True,
         name: str = "pid",
+        xp: Namespace = SCALAR,
     ) -> None:
         self.name = name
         self.K_P, self.K_D, self.K_I = K_P, K_D, K_I
-        self.saturation = saturation or Saturation()
+        self.saturation: Limits = saturation or Saturation()
         self.anti_windup = anti_windup
-        self._integral = [0.0, 0.0, 0.0]
+        self._integral: list[Any] = [0.0, 0.0, 0.0]
         self.learning = True
+        self.xp = xp
 
     def reset(self) -> None:
         self._integral = [0.0, 0.0, 0.0]
@@ -72,11 +84,12 @@ class PIDController:
         """PID has no learning; freezing it freezes the integrator."""
         self.learning = enabled
 
-    def step(self, eta: Vec3, nu: Vec3, ref: Reference, dt: float) -> StepReport:
+    def step(self, eta: Any, nu: Any, ref: Any, dt: float) -> StepReport:
+        xp = self.xp
         x, y, psi = eta
         u, v, r = nu
-        c, s = math.cos(psi), math.sin(psi)
-        ex, ey, ep = x - ref.x_d, y - ref.y_d, wrap_pi(psi - ref.psi_d)
+        c, s = xp.cos(psi), xp.sin(psi)
+        ex, ey, ep = x - ref.x_d, y - ref.y_d, xp.wrap_pi(psi - ref.psi_d)
         exd = c * u - s * v - ref.x_d_dot
         eyd = s * u + c * v - ref.y_d_dot
         epd = r - ref.r_d
@@ -86,10 +99,13 @@ class PIDController:
         fy = -kp[1] * ey - kd[1] * eyd - ki[1] * ig[1]
         fn = -kp[2] * ep - kd[2] * epd - ki[2] * ig[2]
         cmd = (c * fx + s * fy, -s * fx + c * fy, fn)
-        tau, sat = self.saturation.apply(*cmd)
-        if self.learning and dt > 0.0 and not (self.anti_windup and (sat[0] or sat[1] or sat[2])):
-            ig[0] += dt * ex
-            ig[1] += dt * ey
-            ig[2] += dt * ep
+        tau, sat, act = self.saturation.limit(xp, cmd[0], cmd[1], cmd[2], nu)
+        if self.learning and dt > 0.0:
+            new = (ig[0] + dt * ex, ig[1] + dt * ey, ig[2] + dt * ep)
+            if self.anti_windup:  # conditional integration: hold while any axis is clipped
+                hold = xp.any3(sat[0], sat[1], sat[2])
+                new = (xp.where(hold, ig[0], new[0]), xp.where(hold, ig[1], new[1]),
+                       xp.where(hold, ig[2], new[2]))  # fmt: skip
+            self._integral = list(new)
         zero = (0.0, 0.0, 0.0)
-        return StepReport(cmd, tau, (ex, ey, ep), zero, zero, 0.0, (), sat)
+        return StepReport(cmd, tau, (ex, ey, ep), zero, zero, 0.0, (), sat, act)

@@ -9,12 +9,16 @@ M, C, D, the rows are
     row 3: [ -u v,     u v,     v_c_dot + u r,    r_c_dot,  0,   0,   0,   v_c, r_c]
 
 The paper prints ``u v`` for ``u r`` in row 2 and omits the ``-r r`` and ``u r`` terms of m23.
-Y has 15 non-zeros; the products below use that structure (the controller's hot path).
+Y has 15 non-zeros; the products below use that structure (the controller's hot path). They
+are kernels: the components may be floats or (N,) arrays (see :mod:`asvpilot.control.xp`).
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any
+
+from asvpilot.control.xp import SCALAR, Namespace
 
 Vec3 = tuple[float, float, float]
 Row9 = tuple[float, float, float, float, float, float, float, float, float]
@@ -22,7 +26,9 @@ Row9 = tuple[float, float, float, float, float, float, float, float, float]
 __all__ = [
     "BIAS_FEATURES",
     "DAMPING_FEATURES",
+    "N_BIAS",
     "extra_features",
+    "extra_features_xp",
     "regressor",
     "regressor_dot",
     "regressor_transpose_dot",
@@ -102,26 +108,39 @@ def extra_features(
     axis; ``earth`` adds, per axis, ``cos psi`` and ``sin psi`` too, which spans any force that
     is fixed in the earth frame (e.g. the drag of a steady current) seen in the body frame.
     """
+    if bias not in BIAS_FEATURES:
+        raise ValueError(f"unknown regressor bias {bias!r}")
+    return extra_features_xp(
+        SCALAR, nu, nu_c, math.cos(psi), math.sin(psi), damping=damping, n_bias=N_BIAS[bias]
+    )
+
+
+#: Bias columns per row, per ``bias`` option.
+N_BIAS = {"none": 0, "body": 1, "earth": 3}
+
+
+def extra_features_xp(
+    xp: Namespace, nu: Any, nu_c: Any, c: Any, s: Any, *, damping: bool, n_bias: int
+) -> tuple[list[Any], list[Any], list[Any]]:
+    """:func:`extra_features` over ``xp`` (kernel): ``c, s = cos psi, sin psi``; ``n_bias``
+    is 0 (none), 1 (body) or 3 (earth)."""
     u, v, r = nu
     uc, vc, rc = nu_c
-    f1: list[float] = []
-    f2: list[float] = []
-    f3: list[float] = []
+    f1: list[Any] = []
+    f2: list[Any] = []
+    f3: list[Any] = []
     if damping:
-        au, av, ar = abs(u), abs(v), abs(r)
+        au, av, ar = xp.abs(u), xp.abs(v), xp.abs(r)
         f1 += (au * uc, u * u * uc)
         row = [av * vc, ar * vc, av * rc, ar * rc]
         f2 += row
         f3 += row
-    if bias == "body":
+    if n_bias == 1:
         f1.append(1.0)
         f2.append(1.0)
         f3.append(1.0)
-    elif bias == "earth":
-        c, s = math.cos(psi), math.sin(psi)
+    elif n_bias == 3:
         f1 += (1.0, c, s)
         f2 += (1.0, c, s)
         f3 += (1.0, c, s)
-    elif bias != "none":
-        raise ValueError(f"unknown regressor bias {bias!r}")
     return f1, f2, f3

@@ -19,8 +19,11 @@ adds damping.
 
 from __future__ import annotations
 
-import math
-from typing import Literal
+from typing import Any, Literal
+
+import numpy as np
+
+from asvpilot.control.xp import SCALAR, Namespace
 
 Vec3 = tuple[float, float, float]
 
@@ -29,37 +32,53 @@ __all__ = ["RobustTerm"]
 RobustMode = Literal["paper", "sign", "tanh"]
 
 
-def _sgn(x: float) -> float:
-    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
+def _b_tanh(xp: Namespace, rt: RobustTerm, c1: Any, c2: Any, c3: Any) -> tuple[Any, Any, Any]:
+    k1, k2, k3 = rt.k_d
+    inv = rt.inv_eps
+    return k1 * xp.tanh(c1 * inv), k2 * xp.tanh(c2 * inv), k3 * xp.tanh(c3 * inv)
+
+
+def _b_sign(xp: Namespace, rt: RobustTerm, c1: Any, c2: Any, c3: Any) -> tuple[Any, Any, Any]:
+    k1, k2, k3 = rt.k_d
+    return k1 * xp.sign(c1), k2 * xp.sign(c2), k3 * xp.sign(c3)
+
+
+def _b_paper(xp: Namespace, rt: RobustTerm, c1: Any, c2: Any, c3: Any) -> tuple[Any, Any, Any]:
+    return rt.k_d
+
+
+_FORMS = {"tanh": _b_tanh, "sign": _b_sign, "paper": _b_paper}
 
 
 class RobustTerm:
-    """gamma of eq. (26) in one of its three forms (see module docstring)."""
+    """gamma of eq. (26) in one of its three forms (see module docstring); the form's kernel
+    is picked at construction, ``xp`` binds it to floats or (N,) arrays."""
 
-    __slots__ = ("eps", "k_d", "mode")
+    __slots__ = ("_b", "eps", "inv_eps", "k_d", "mode", "xp")
 
     def __init__(
-        self, *, mode: RobustMode = "tanh", k_d: Vec3 = (0.5, 0.5, 0.5), eps: float = 0.05
+        self,
+        *,
+        mode: RobustMode = "tanh",
+        k_d: Vec3 = (0.5, 0.5, 0.5),
+        eps: float = 0.05,
+        xp: Namespace = SCALAR,
     ) -> None:
-        if mode == "tanh" and not eps > 0:
+        if mode not in _FORMS:
+            raise ValueError(f"unknown robust form {mode!r}")
+        if mode == "tanh" and not bool(np.all(np.asarray(eps) > 0)):
             raise ValueError("the tanh robust term needs eps > 0")
-        if mode != "paper" and any(k < 0 for k in k_d):
+        if mode != "paper" and bool(np.any(np.asarray(k_d, dtype=float) < 0)):
             raise ValueError("K_d must be >= 0")
         self.mode: RobustMode = mode
         self.k_d = k_d
-        self.eps = float(eps)
+        self.eps = eps if isinstance(eps, np.ndarray) else float(eps)
+        self.inv_eps = 1.0 / self.eps if mode == "tanh" else 0.0
+        self._b = _FORMS[mode]
+        self.xp = xp
 
-    def gamma(self, e_c: Vec3, e_eta: Vec3) -> Vec3:
-        """gamma(e_c, e_eta) of (26)."""
-        k1, k2, k3 = self.k_d
+    def gamma(self, e_c: Any, e_eta: Any) -> tuple[Any, Any, Any]:
+        """gamma(e_c, e_eta) of (26) (kernel)."""
         c1, c2, c3 = e_c
-        if self.mode == "tanh":
-            inv = 1.0 / self.eps
-            b1 = k1 * math.tanh(c1 * inv)
-            b2 = k2 * math.tanh(c2 * inv)
-            b3 = k3 * math.tanh(c3 * inv)
-        elif self.mode == "sign":
-            b1, b2, b3 = k1 * _sgn(c1), k2 * _sgn(c2), k3 * _sgn(c3)
-        else:
-            b1, b2, b3 = k1, k2, k3
+        b1, b2, b3 = self._b(self.xp, self, c1, c2, c3)
         return (-b1 - c1 + e_eta[0], -b2 - c2 + e_eta[1], -b3 - c3 + e_eta[2])

@@ -16,26 +16,31 @@ L = diag(1, 5, 5), K = diag(0.1, 0.1, 0.1), Lambda = I.
 
 from __future__ import annotations
 
-import math
+from typing import Any
 
 from asvpilot.control.base import Limits, Saturation, StepReport
-from asvpilot.frames import wrap_pi
+from asvpilot.control.xp import SCALAR, Namespace
 from asvpilot.model import VesselParams
-from asvpilot.trajectory import Reference
 
 Vec3 = tuple[float, float, float]
 
 __all__ = ["SMCController"]
 
 
-def _sgn(x: float) -> float:
-    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
+def _tanh_layer(xp: Namespace, z: Any, bl: Any) -> Any:
+    return xp.tanh(z / bl)
+
+
+def _sign(xp: Namespace, z: Any, bl: Any) -> Any:
+    return xp.sign(z)
 
 
 class SMCController:
-    """Model-based sliding-mode tracking controller (40) on a nominal :class:`VesselParams`."""
+    """Model-based sliding-mode tracking controller (40) on a nominal :class:`VesselParams`
+    (a kernel over ``xp``: floats for one vessel, (N,) arrays for a batch)."""
 
-    __slots__ = ("K", "L", "Lambda", "boundary_layer", "name", "nominal", "saturation")
+    __slots__ = ("K", "L", "Lambda", "_switch", "boundary_layer", "name", "nominal",
+                 "saturation", "xp")  # fmt: skip
 
     def __init__(
         self,
@@ -47,12 +52,15 @@ class SMCController:
         boundary_layer: float = 0.0,
         saturation: Limits | None = None,
         name: str = "smc",
+        xp: Namespace = SCALAR,
     ) -> None:
         self.name = name
         self.nominal = nominal
         self.L, self.K, self.Lambda = L, K, Lambda
         self.boundary_layer = boundary_layer
-        self.saturation = saturation or Saturation()
+        self._switch = _tanh_layer if boundary_layer > 0.0 else _sign
+        self.saturation: Limits = saturation or Saturation()
+        self.xp = xp
 
     def reset(self) -> None:
         """SMC is static: nothing to reset."""
@@ -60,12 +68,13 @@ class SMCController:
     def set_learning(self, enabled: bool) -> None:
         """SMC does not adapt."""
 
-    def step(self, eta: Vec3, nu: Vec3, ref: Reference, dt: float) -> StepReport:
+    def step(self, eta: Any, nu: Any, ref: Any, dt: float) -> StepReport:
+        xp = self.xp
         x, y, psi = eta
         u, v, r = nu
-        c, s_ = math.cos(psi), math.sin(psi)
+        c, s_ = xp.cos(psi), xp.sin(psi)
         lam = self.Lambda
-        ee = (x - ref.x_d, y - ref.y_d, wrap_pi(psi - ref.psi_d))
+        ee = (x - ref.x_d, y - ref.y_d, xp.wrap_pi(psi - ref.psi_d))
         eta_dot = (c * u - s_ * v, s_ * u + c * v, r)
         etad_dot = (ref.x_d_dot, ref.y_d_dot, ref.r_d)
         etad_ddot = (ref.x_d_ddot, ref.y_d_ddot, ref.r_d_dot)
@@ -88,14 +97,14 @@ class SMCController:
         a, b = u - nur[0], v - nur[1]
         jd = (r * (-s_ * a - c * b), r * (c * a - s_ * b), 0.0)
         bl = self.boundary_layer
-        sg = tuple(math.tanh(z / bl) if bl > 0.0 else _sgn(z) for z in sv)
+        sw = self._switch
+        sg = (sw(xp, sv[0], bl), sw(xp, sv[1], bl), sw(xp, sv[2], bl))
         q = tuple(jd[i] + self.L[i] * sv[i] + self.K[i] * sg[i] for i in range(3))
         jtq = (c * q[0] + s_ * q[1], -s_ * q[0] + c * q[1], q[2])
         inner = tuple(nur_dot[i] - jtq[i] for i in range(3))
-        cmd_l = [
-            sum(M[i][j] * inner[j] + (C[i][j] + D[i][j]) * nu[j] for j in range(3))
+        cmd = tuple(
+            sum([M[i][j] * inner[j] + (C[i][j] + D[i][j]) * nu[j] for j in range(3)])
             for i in range(3)
-        ]
-        cmd = (cmd_l[0], cmd_l[1], cmd_l[2])
-        tau, sat = self.saturation.apply(*cmd)
-        return StepReport(cmd, tau, ee, (0.0, 0.0, 0.0), nur, 0.0, (), sat)
+        )
+        tau, sat, act = self.saturation.limit(xp, cmd[0], cmd[1], cmd[2], nu)
+        return StepReport(cmd, tau, ee, (0.0, 0.0, 0.0), nur, 0.0, (), sat, act)

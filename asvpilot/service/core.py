@@ -648,13 +648,11 @@ class BridgeCore:
             self.out.append(self.neutral())
             return
         ref = self.trajectory.reference(t_ref)
-        if self.delivered_limits is not None:
-            self.delivered_limits.nu = nu
         rep = self.controller.step(eta, nu, ref, dt)
         if not (_finite(rep.tau) and _finite(rep.tau_cmd) and math.isfinite(rep.w_norm)):
             self._guard(now, "non-finite controller output")
             return
-        u = self.encoder.normalised(rep.tau, nu)
+        u, applied = self.encoder.command(rep.tau, nu, rep.actuation)  # the step's allocation
         msg = self.encoder.encode_normalised(u)
         self.out.append(msg)
         if self.encoder.kind == "rc_override":
@@ -667,7 +665,6 @@ class BridgeCore:
         self.last_ref = ref
         self.steps += 1
         self.tracking_time = t_ref
-        applied = self.encoder.delivered(u)  # what the allocation model says is delivered
         row = (*run_row(t_ref, eta, nu, ref, rep.tau_cmd, applied, rep.w_norm), self.segment)
         if self.segment_metrics is not None:
             self.segment_metrics.add(row)

@@ -13,7 +13,12 @@ from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from asvpilot.allocation import ChannelAllocator, Cybership2Allocator
+from asvpilot.allocation import (
+    Allocation,
+    ChannelAllocator,
+    Cybership2Allocator,
+    ThrusterAllocation,
+)
 from asvpilot.link.setpoint import (
     MANUAL_INVALID,
     RC_CHANNELS,
@@ -66,6 +71,24 @@ class Encoder:
         if self.allocator is not None:
             return self.allocator.allocate(tau).u
         return normalise(tau, self.force_max)
+
+    def command(
+        self, tau: Vec3, nu: Vec3 = (0.0, 0.0, 0.0), actuation: Any = None
+    ) -> tuple[Vec3, Vec3]:
+        """(normalised command, tau it is expected to deliver) for the controller's tau.
+
+        ``actuation`` is the allocation the controller's limits already computed for this tau
+        (:attr:`asvpilot.control.base.StepReport.actuation`): it is sent as is, so the
+        allocation runs once per tick. Without one (a plain box) tau is normalised here.
+        """
+        if isinstance(actuation, ThrusterAllocation):
+            u = normalise(actuation.delivered, self.force_max)
+            self._commands = (u, actuation.commands)
+            return u, denormalise(u, self.force_max)
+        if isinstance(actuation, Allocation):
+            return actuation.u, actuation.delivered
+        u = self.normalised(tau, nu)
+        return u, self.delivered(u)
 
     def delivered(self, u: Vec3) -> Vec3:
         """tau the normalised command ``u`` is expected to deliver [N, N, N m]."""

@@ -13,13 +13,14 @@ import csv
 import json
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from asvpilot.allocation import Allocation, ThrusterAllocation
 from asvpilot.config import _Ctx, load_dataclass, load_yaml_file, param
 from asvpilot.control.base import Saturation
 from asvpilot.control.factory import ControllerConfig, build_controller
@@ -244,9 +245,11 @@ def run_controller(
     :func:`asvpilot_sim.equivalence.mavlink_measure` / ``..._actuate`` this run computes what
     the service computes against the lockstep SITL.
     """
-    plant = build_plant(cfg)
     sat = cfg.saturation
     limits = controller_limits(cfg.actuators, sat)  # as the service, with its allocation
+    # with an allocation the plant takes the commands the controller's limits computed (one
+    # allocation per tick, as the service sends them), else tau
+    plant = build_plant(cfg, actuator_input="tau" if limits is None else "channels")
     ctl = build_controller(ctl_cfg, limits or sat)
     traj = build_trajectory(cfg.trajectory)
     dt = 1.0 / cfg.control_rate_hz
@@ -265,15 +268,13 @@ def run_controller(
         nu = plant.nu
         ref = traj.reference(t)
         seen_eta, seen_nu = (eta, nu) if measure is None else measure(eta, nu)
-        if limits is not None:
-            limits.nu = seen_nu
         rep = ctl.step(seen_eta, seen_nu, ref, dt)
         tau = rep.tau if actuate is None else actuate(rep.tau)
         append(run_row(t, eta, nu, ref, rep.tau_cmd, tau, rep.w_norm))
         if k == steps:
             break
         try:
-            done = plant.advance(tau, dt)
+            done = plant.advance(tau if limits is None else allocated(rep.actuation), dt)
         except DivergenceError as exc:
             diverged_at, reason = exc.t, exc.reason
             break
@@ -290,6 +291,15 @@ def run_controller(
         log.extra["tau_delivered"] = np.array(delivered, dtype=float).reshape(-1, 3)
         log.extra["actuators"] = plant.actuators
     return log
+
+
+def allocated(actuation: Any) -> Sequence[float]:
+    """The actuator commands of an allocation (channels, or per-thruster commands)."""
+    if isinstance(actuation, ThrusterAllocation):
+        return actuation.commands
+    if isinstance(actuation, Allocation):
+        return actuation.u
+    raise TypeError(f"not an allocation: {actuation!r}")
 
 
 def metrics(log: RunLog, cfg: ScenarioConfig) -> dict[str, Any]:

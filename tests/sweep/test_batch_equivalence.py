@@ -23,7 +23,7 @@ from asvpilot.control.factory import NNConfig, PIDConfig, ProjectionConfig, SMCC
 from asvpilot.model import ModelConfig
 from asvpilot.trajectory import CircleConfig
 from asvpilot_sim.batch import UnsupportedOptionError, check_controller, check_scenario, run_batch
-from asvpilot_sim.batch.controllers import BatchNN
+from asvpilot_sim.batch.controllers import BatchController
 from asvpilot_sim.disturbance import (
     ConstantDisturbanceConfig,
     CurrentConfig,
@@ -229,25 +229,13 @@ def test_every_member_of_a_mixed_batch_equals_scalar() -> None:
 
 
 def test_future_option_is_refused_not_run() -> None:
-    """A field the batch does not know is accepted only at its default value."""
+    """A scenario field the batch does not know is accepted only at its default value; a
+    controller the batch cannot build (an unknown kind) is refused. (Controller options need
+    no list: the batch builds every vessel's controller with the scalar factory.)"""
     cfg = load_scenario(SCENARIOS / "realistic-circle.yaml")
     nn = cfg.controllers[0]
-    future = dataclasses.make_dataclass(
-        "FutureNN",
-        [("adaptive_gain", str, dataclasses.field(default="none"))],
-        bases=(NNConfig,),
-        frozen=True,
-        kw_only=True,
-    )
-    fields = {f.name: getattr(nn, f.name) for f in dataclasses.fields(nn)}
-    check_controller(future(**fields))  # the default: behaves as today
-    with pytest.raises(UnsupportedOptionError, match="adaptive_gain"):
-        run_batch([cfg], [future(**fields, adaptive_gain="e-modification")])
-    with pytest.raises(UnsupportedOptionError, match="learning_law"):
-        check_controller(dataclasses.replace(nn, learning_law="e_mod"))  # type: ignore[arg-type]
-    lim = np.array([[-8.0, -4.0, -2.5]])
-    with pytest.raises(UnsupportedOptionError, match="adaptive_gain"):
-        BatchNN([future(**fields, adaptive_gain="e-modification")], lim, -lim)
+    with pytest.raises(UnsupportedOptionError, match="not supported"):
+        check_controller(object())
     plant_future = dataclasses.make_dataclass(
         "FutureScenario",
         [("waves", Any, dataclasses.field(default=None))],
@@ -402,12 +390,12 @@ def test_physical_box_uses_each_vessels_actuator_authority() -> None:
     nn = next(c for c in cfg.controllers if c.name == "nn_default")
     lo = np.array([[-4.0, -4.0, -2.5], [-1.0, -2.0, -0.5]])
     hi = np.array([[8.0, 4.0, 2.5], [1.5, 2.0, 0.25]])
-    batch = BatchNN([nn, nn], lo, hi)
-    assert batch.box is not None
-    n_w = len(batch.w)
+    net = BatchController([nn, nn], lo, hi).ctl.network
+    assert net.box_lo is not None
+    n_w = len(net.w)
     assert n_w == 9 + 10 + 9  # (18), 10 nonlinear damping and 9 earth-bias weights
     big = [np.full(2, 1e6) for _ in range(n_w)]
-    clipped = batch._project(big)
+    clipped = net._project(big)
     # the last weight is yaw's sin(psi) bias: authority max(|tau_min|, |tau_max|) of yaw
     assert clipped[-1].tolist() == [2.5, 0.5]
     assert clipped[0].tolist() == [nn.box_bound, nn.box_bound]

@@ -10,11 +10,11 @@ from typing import Any
 
 import numpy as np
 
-from asvpilot.control.factory import ControllerConfig, NNConfig, PIDConfig, SMCConfig
+from asvpilot.control.factory import ControllerConfig
 from asvpilot.model import build_params
 from asvpilot.runlog import COLUMNS
 from asvpilot.trajectory import Reference, build_trajectory
-from asvpilot_sim.batch.controllers import BatchNN, BatchPID, BatchSMC, BatchStep, RefArrays
+from asvpilot_sim.batch.controllers import BatchController, BatchStep, RefArrays
 from asvpilot_sim.batch.plant import Arr, BatchPlant, wrap_pi
 from asvpilot_sim.batch.support import check_controller, check_scenario
 from asvpilot_sim.scenario import ScenarioConfig
@@ -100,20 +100,10 @@ def _limits(cfgs: Sequence[ScenarioConfig]) -> tuple[Arr, Arr]:
     )
 
 
-def _build_one(ctls: Sequence[ControllerConfig], lo: Arr, hi: Arr) -> BatchNN | BatchPID | BatchSMC:
-    kinds = {type(c) for c in ctls}
-    if len(kinds) != 1:
-        raise ValueError("controllers sharing a name need the same type")
-    kind = kinds.pop()
-    # subclasses too: their extra fields are refused (or accepted at default) by the checks
-    if issubclass(kind, NNConfig):
-        return BatchNN(ctls, lo, hi)  # type: ignore[arg-type]
-    if issubclass(kind, PIDConfig):
-        return BatchPID(ctls, lo, hi)  # type: ignore[arg-type]
-    if issubclass(kind, SMCConfig):
-        return BatchSMC(ctls, lo, hi)  # type: ignore[arg-type]
-    check_controller(ctls[0])  # raises UnsupportedOptionError for an unknown kind
-    raise ValueError(f"controller type {kind.__name__} is not supported")  # pragma: no cover
+def _build_one(ctls: Sequence[ControllerConfig], lo: Arr, hi: Arr) -> BatchController:
+    for c in ctls:
+        check_controller(c)  # raises UnsupportedOptionError for an unknown kind
+    return BatchController(ctls, lo, hi)
 
 
 def _take_ref(ref: RefArrays, idx: Arr) -> RefArrays:

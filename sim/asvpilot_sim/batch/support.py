@@ -1,10 +1,11 @@
 """What the batch simulator implements, checked explicitly before a batch is built.
 
-Every option of a scenario and of a controller config is compared against the values the
-batch implements. A field this module does not know (an option added to the scalar code
-later) is accepted only at its default value, so a new option can never silently run
-differently in a batch: it is refused with :class:`UnsupportedOptionError` until the batch
-implements it (and the equivalence tests cover it).
+Every option of a scenario is compared against the values the batch implements. A scenario
+field this module does not know (an option added to the scalar code later) is accepted only
+at its default value, so a new option can never silently run differently in a batch: it is
+refused with :class:`UnsupportedOptionError` until the batch implements it (and the
+equivalence tests cover it). Controllers are built by the scalar factory and stepped by the
+scalar code on arrays, so every controller option is implemented by construction.
 """
 
 from __future__ import annotations
@@ -92,55 +93,6 @@ _NESTED: dict[type, _Allowed] = {
         "max_frequency": None,
     },
 }
-_NN: _Allowed = {
-    "type": frozenset({"nn"}),
-    "name": None,
-    "k": None,
-    "nu_max": None,
-    "nu_c_dot": frozenset({"exact", "numeric"}),
-    "K_c": None,
-    "Gamma": None,
-    "learning_law": frozenset({"paper38", "sigma", "projection"}),
-    "sigma": None,
-    "projection": None,
-    "w0": None,
-    "learning": frozenset({True, False}),
-    "robust": frozenset({"paper", "sign", "tanh"}),
-    "K_d": None,
-    "eps": None,
-    "anti_windup": frozenset({"freeze", "auxiliary", "off"}),
-    # issue 13's options, every value (tests/sweep/test_batch_equivalence.py)
-    "command_shaping": frozenset({"feedback", "saturate"}),
-    "regressor_damping": frozenset({"linear", "nonlinear"}),
-    "regressor_bias": frozenset({"none", "body", "earth"}),
-    "box": frozenset({"physical", "none"}),
-    "normalised": frozenset({True, False}),
-    "aux_mass_min": None,
-    "Gamma_damping": None,
-    "Gamma_bias": None,
-    "box_bound": None,
-    "profile": None,  # resolved when the file is loaded; the fields above carry its effect
-}
-_PID: _Allowed = {
-    "type": frozenset({"pid"}),
-    "name": None,
-    "K_P": None,
-    "K_D": None,
-    "K_I": None,
-    "anti_windup": frozenset({True, False}),
-    "tuning": frozenset({"gains"}),
-    "bandwidth": None,  # used only by tuning: pole_placement (refused above)
-    "nominal": None,
-}
-_SMC: _Allowed = {
-    "type": frozenset({"smc"}),
-    "name": None,
-    "L": None,
-    "K": None,
-    "Lambda": None,
-    "boundary_layer": None,
-    "nominal": None,
-}
 
 
 def _default(f: dataclasses.Field[Any]) -> Any:
@@ -186,21 +138,13 @@ def check_scenario(cfg: ScenarioConfig) -> None:
 
 
 def check_controller(cfg: Any) -> None:
-    """Raise :class:`UnsupportedOptionError` for a controller option a batch lacks."""
-    if isinstance(cfg, NNConfig):
-        _check(cfg, _NN, f"controller {cfg.name!r}")
-        if cfg.projection is not None:
-            _check(
-                cfg.projection,
-                {"w_min": None, "w_max": None, "center": None, "radius": None},
-                f"controller {cfg.name!r}.projection",
-            )
-    elif isinstance(cfg, PIDConfig):
-        _check(cfg, _PID, f"controller {cfg.name!r}")
-    elif isinstance(cfg, SMCConfig):
-        _check(cfg, _SMC, f"controller {cfg.name!r}")
-        _check(cfg.nominal, _MODEL, f"controller {cfg.name!r}.nominal")
-    else:
+    """Raise :class:`UnsupportedOptionError` for a controller the batch cannot build.
+
+    Every option of the NN, PID and SMC controllers is implemented: the batch builds each
+    vessel's controller with the scalar factory and steps the same code on arrays
+    (:mod:`asvpilot_sim.batch.controllers`), so only an unknown controller kind is refused.
+    """
+    if not isinstance(cfg, NNConfig | PIDConfig | SMCConfig):
         raise UnsupportedOptionError(
             f"controller type {type(cfg).__name__} is not supported by the batch simulator"
         )
