@@ -51,6 +51,7 @@ from asvpilot.control.nn import NNController
 from asvpilot.control.reference import NumpyNNController
 from asvpilot.trajectory import build_trajectory
 from asvpilot_sim.scenario import build_plant, load_scenario, run_controller
+from asvpilot_sim.sitl.params import FAST_BOOT_ARGS
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "config" / "scenarios"
@@ -164,6 +165,7 @@ def bench_sitl_lockstep(duration: float = 300.0) -> dict[str, Any]:
                     "-m",
                     "asvpilot_sim.cli",
                     "sitl",
+                    *FAST_BOOT_ARGS,
                     "--lockstep",
                     "--quiet",
                     "--config",
@@ -277,6 +279,7 @@ def bench_service(seconds: float) -> dict[str, Any]:
                 "-m",
                 "asvpilot_sim.cli",
                 "sitl",
+                *FAST_BOOT_ARGS,
                 "--quiet",
                 "--config",
                 str(SCENARIOS / "realistic-circle.yaml"),
@@ -484,7 +487,8 @@ def bench_dashboard(seconds: float) -> dict[str, Any]:
             )
             time.sleep(2.0)
             sitl = subprocess.Popen(
-                [sys.executable, "-m", "asvpilot_sim.cli", "sitl", "--quiet", "--config",
+                [sys.executable, "-m", "asvpilot_sim.cli", "sitl", *FAST_BOOT_ARGS, "--quiet",
+                 "--config",
                  str(SCENARIOS / "realistic-circle.yaml"), "--out", f"udpout:127.0.0.1:{p}"],
                 cwd=ROOT,
             )  # fmt: skip

@@ -24,7 +24,8 @@ from asvpilot.link.codec import MavCodec
 from asvpilot.link.setpoint import pwm_from_norm
 from asvpilot.runlog import TlogWriter
 from asvpilot_sim.scenario import build_plant
-from asvpilot_sim.sitl.config import load_sitl_file
+from asvpilot_sim.sitl.params import FAST_BOOT
+from asvpilot_sim.sitl.plantfile import load_sitl_file
 from asvpilot_sim.sitl.vehicle import COMPID, SitlLink, SitlVehicle
 
 IGN = 65535
@@ -55,11 +56,8 @@ def record(
         cfg.sitl,
         cfg.sitl.force_max or (8.0, 4.0, 2.5),
         log=lambda _s: None,
+        params={**FAST_BOOT, **(params or {})},
     )
-    for name, value in (params or {}).items():
-        why = vehicle.params.set(name, value)
-        if why is not None:
-            raise ValueError(why)
     vlink = SitlLink("tlog", MavCodec(sysid=cfg.sitl.sysid, compid=COMPID), sink)
     vehicle.add_link(vlink)
     gcs = MavCodec(sysid=255, compid=191)

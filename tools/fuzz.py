@@ -138,11 +138,14 @@ def fuzz(n: int, seed: int = 1) -> dict[str, Any]:
     svc.core.armed = True
     # The SITL vehicle with a capturing link.
     from asvpilot_sim.scenario import build_plant
-    from asvpilot_sim.sitl.config import load_sitl_file
+    from asvpilot_sim.sitl.params import FAST_BOOT
+    from asvpilot_sim.sitl.plantfile import load_sitl_file
     from asvpilot_sim.sitl.vehicle import SitlLink, SitlVehicle
 
     scfg = load_sitl_file(None)
-    vehicle = SitlVehicle(build_plant(scfg), scfg.sitl, (8.0, 4.0, 2.5), log=lambda s: None)
+    vehicle = SitlVehicle(
+        build_plant(scfg), scfg.sitl, (8.0, 4.0, 2.5), log=lambda s: None, params=FAST_BOOT
+    )
     vlink = SitlLink("fuzz", MavCodec(sysid=1, compid=1), lambda data: True)
     vehicle.add_link(vlink)
     identities = [

@@ -5,7 +5,7 @@
 Listens on 127.0.0.1:PORT (start the SITL with ``--lockstep --out udpout:127.0.0.1:PORT``),
 arms the vehicle on the first state, then answers every ATTITUDE with one
 RC_CHANNELS_OVERRIDE (constant throttle), until the SITL stops publishing. Blocking socket,
-no asyncio: the point is to measure the SITL, not the client.
+no asyncio, pymavlink's bare parser: the point is to measure the SITL, not the client.
 """
 
 from __future__ import annotations
@@ -19,8 +19,6 @@ from collections.abc import Callable
 from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
-
-from asvpilot.link.codec import MavCodec
 
 IGN = 65535
 
@@ -38,7 +36,21 @@ def run_client(
     ``ready`` is called once the socket is bound (start the SITL there, so that no state is
     sent before anybody listens).
     """
-    codec = MavCodec(sysid=255, compid=190)
+    # pymavlink's own parser and packer, no counters: the point is to measure the SITL
+    mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+    mav.robust_parsing = True
+
+    def pack(msg: Any) -> bytes:
+        buf: bytes = msg.pack(mav)
+        mav.seq = (mav.seq + 1) % 256
+        return buf
+
+    override = mavlink.MAVLink_rc_channels_override_message(
+        1, 1, IGN, IGN, throttle_pwm, IGN, IGN, IGN, IGN, IGN
+    )
+    arm = mavlink.MAVLink_command_long_message(
+        1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0
+    )
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind(("127.0.0.1", port))
     sock.settimeout(idle_timeout)
@@ -49,49 +61,27 @@ def run_client(
     states: list[tuple[int, float, float, float, float]] = []
     last_lp: Any = None
     t_first = t_last = 0.0
+    lp_id = mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED
+    att_id = mavlink.MAVLINK_MSG_ID_ATTITUDE
     try:
         while len(states) < max_steps:
             try:
                 data, peer = sock.recvfrom(65536)
             except TimeoutError:
                 break
-            for m in codec.feed(data):
-                t = m.get_type()
-                if t == "LOCAL_POSITION_NED":
+            for m in mav.parse_buffer(data) or ():
+                mid = m.get_msgId()
+                if mid == lp_id:
                     last_lp = m
-                elif t == "ATTITUDE" and last_lp is not None:
+                elif mid == att_id and last_lp is not None:
                     if not states:
                         t_first = time.perf_counter()
                     t_last = time.perf_counter()
                     states.append((m.time_boot_ms, last_lp.x, last_lp.y, m.yaw, last_lp.vx))
                     if not armed:
-                        sock.sendto(
-                            codec.pack(
-                                mavlink.MAVLink_command_long_message(
-                                    1,
-                                    1,
-                                    mavlink.MAV_CMD_COMPONENT_ARM_DISARM,
-                                    0,
-                                    1,
-                                    0,
-                                    0,
-                                    0,
-                                    0,
-                                    0,
-                                    0,
-                                )
-                            ),
-                            peer,
-                        )
+                        sock.sendto(pack(arm), peer)
                         armed = True
-                    sock.sendto(
-                        codec.pack(
-                            mavlink.MAVLink_rc_channels_override_message(
-                                1, 1, IGN, IGN, throttle_pwm, IGN, IGN, IGN, IGN, IGN
-                            )
-                        ),
-                        peer,
-                    )
+                    sock.sendto(pack(override), peer)
     finally:
         sock.close()
     wall = t_last - t_first

@@ -18,8 +18,10 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from asvpilot.link.codec import MavCodec
 from asvpilot_sim.scenario import build_plant
-from asvpilot_sim.sitl.config import load_sitl_file
-from asvpilot_sim.sitl.vehicle import MAX_STREAM_HZ, STREAMED, SitlLink, SitlVehicle
+from asvpilot_sim.sitl.params import FAST_BOOT
+from asvpilot_sim.sitl.plantfile import load_sitl_file
+from asvpilot_sim.sitl.streams import MAX_STREAM_HZ, STREAMED
+from asvpilot_sim.sitl.vehicle import SitlLink, SitlVehicle
 
 FRAME_S = 0.002
 
@@ -27,7 +29,9 @@ FRAME_S = 0.002
 def measure(interval_us: float) -> dict[str, Any]:
     """Run the requests and one second of ticks; return the figures."""
     cfg = load_sitl_file(None)
-    v = SitlVehicle(build_plant(cfg), cfg.sitl, (8.0, 4.0, 2.5), log=lambda s: None)
+    v = SitlVehicle(
+        build_plant(cfg), cfg.sitl, (8.0, 4.0, 2.5), log=lambda s: None, params=FAST_BOOT
+    )
     sent: list[bytes] = []
 
     def capture(data: bytes) -> bool:

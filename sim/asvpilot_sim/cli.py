@@ -440,6 +440,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     import subprocess
 
     from asvpilot.cli import main as service_main
+    from asvpilot_sim.sitl.params import FAST_BOOT_ARGS
 
     scenario = str(
         presets.resolve(args.scenario or "demo-circle", "scenarios", option="--scenario")
@@ -456,6 +457,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
             "-m",
             "asvpilot_sim.cli",
             "sitl",
+            # until the service negotiates stream rates (issue 21): no boot delays
+            *FAST_BOOT_ARGS,
             "--config",
             scenario,
             "--quiet",

@@ -14,7 +14,8 @@ from asvpilot.service.config import ServiceConfig
 from asvpilot.service.runner import Service
 from asvpilot_sim.faults import FaultConfig, dropped, memory_pair
 from asvpilot_sim.scenario import build_plant
-from asvpilot_sim.sitl.config import load_sitl_file
+from asvpilot_sim.sitl.params import FAST_BOOT
+from asvpilot_sim.sitl.plantfile import load_sitl_file
 from asvpilot_sim.sitl.vehicle import SitlLink, SitlVehicle
 
 from .harness import SCENARIO
@@ -36,7 +37,9 @@ async def _loop(
         safety=dataclasses.replace(base.safety, arm=True, set_manual=True),
     )
     scfg = load_sitl_file(SCENARIO)
-    vehicle = SitlVehicle(build_plant(scfg), scfg.sitl, (8.0, 4.0, 2.5), log=lambda s: None)
+    vehicle = SitlVehicle(
+        build_plant(scfg), scfg.sitl, (8.0, 4.0, 2.5), log=lambda s: None, params=FAST_BOOT
+    )
     vlink = SitlLink("memory", MavCodec(sysid=1, compid=1), lambda data: False)
     forces: list[tuple[float, float, float]] = []
     clock = {"t": 0.0}
@@ -132,6 +135,6 @@ def test_a_vehicle_that_stops_obeying_is_a_failsafe() -> None:
     assert ("tracking", "vehicle armed and ready") in states or any(
         s == "tracking" for s, _ in states
     )
-    assert vehicle.counters.rejected.get("rc_override: not from SYSID_MYGCS", 0) > 50
+    assert vehicle.counters.rejected.get("rc_override: not from MAV_GCS_SYSID", 0) > 50
     fails = [reason for s, reason in states if s == "failsafe"]
     assert fails and any("vehicle ignores setpoints" in why for why in fails), states

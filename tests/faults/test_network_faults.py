@@ -83,7 +83,7 @@ def test_corruption_garbage_and_foreign_traffic(tmp_path: Path) -> None:
     assert svc["rx_malformed"] > 50
     assert svc["rejected"].get("foreign sysid/compid", 0) > 100
     assert res.sitl_counter("bad") > 50
-    assert "rc_override: not from SYSID_MYGCS" in res.sitl_out
+    assert "rc_override: not from MAV_GCS_SYSID" in res.sitl_out
     # it kept tracking: ~50 Hz over 20 s, and every command it sent was finite
     assert svc["steps"] > 0.9 * 20 * 50
     assert all(abs(x) <= 8.0 for x in res.metrics["max_abs_tau"])

@@ -17,6 +17,9 @@ os.environ.setdefault("MAVLINK20", "1")  # before pymavlink.mavutil is imported
 
 from pymavlink import mavutil
 
+from asvpilot_sim.sitl.params import FAST_BOOT_ARGS as SITL_FAST_BOOT_ARGS
+from asvpilot_sim.sitl.params import SPECS
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -53,11 +56,23 @@ def wait_for_line(proc: subprocess.Popen[str], prefix: str, timeout: float) -> s
     raise TimeoutError(f"no line starting with {prefix!r} within {timeout} s")
 
 
+FAST_BOOT_ARGS = list(SITL_FAST_BOOT_ARGS)
+N_PARAMS = len(SPECS)
+"""Parameters of the ideal-plant SITL (the omni mixer adds its own)."""
+"""The SITL as an autopilot configured for a companion, without boot delays
+(:data:`asvpilot_sim.sitl.params.FAST_BOOT`): what the tests written before the SITL
+behaved like a default ArduPilot (issue 21) expect. ``Sitl(..., fast_boot=False)`` runs the
+default, ArduPilot-like vehicle (50 Hz loop: streams up to 40 Hz, 15 s pre-arm, 11 s to the
+EKF origin, boot text)."""
+
+
 class Sitl:
     """A running ``asvpilot-sim sitl`` process; stop() sends SIGTERM and waits."""
 
-    def __init__(self, args: list[str], *, quiet: bool = False) -> None:
+    def __init__(self, args: list[str], *, quiet: bool = False, fast_boot: bool = True) -> None:
         cmd = [sys.executable, "-m", "asvpilot_sim.cli", "sitl", *args]
+        if fast_boot:
+            cmd += FAST_BOOT_ARGS
         if quiet:
             cmd.append("--quiet")
         self.proc = subprocess.Popen(

@@ -14,7 +14,7 @@ from typing import Any
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from .helpers import command, drain, free_udp_port, gcs, latest, sitl, wait_msg
+from .helpers import N_PARAMS, command, drain, free_udp_port, gcs, latest, sitl, wait_msg
 
 pytestmark = [pytest.mark.sitl, pytest.mark.slow]
 
@@ -57,7 +57,9 @@ def test_hostile_client_on_udp() -> None:
             for _ in range(200):
                 conn.mav.param_request_list_send(1, 1)
             n = _count(conn, "PARAM_VALUE", 1.6)
-            assert 15 <= n <= 30, n  # 15 parameters; 3,000 answers without the limit
+            assert N_PARAMS <= n <= 2 * N_PARAMS, (
+                n
+            )  # one list now, one later; 200 without the limit
 
             # RC_CHANNELS / SERVO_OUTPUT_RAW at 20 Hz show the override in use
             ack = command(conn, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)

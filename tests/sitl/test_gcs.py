@@ -8,7 +8,18 @@ import time
 
 import pytest
 
-from .helpers import ROOT, command, drain, free_udp_port, gcs, latest, rate_of, sitl, wait_msg
+from .helpers import (
+    N_PARAMS,
+    ROOT,
+    command,
+    drain,
+    free_udp_port,
+    gcs,
+    latest,
+    rate_of,
+    sitl,
+    wait_msg,
+)
 
 pytestmark = pytest.mark.sitl
 
@@ -58,7 +69,7 @@ def test_ground_station_session() -> None:
             if m is not None:
                 params[m.param_id] = m.param_value
                 count = m.param_count
-        assert count == len(params) == 15
+        assert count == len(params) == N_PARAMS
         assert params["SYSID_MYGCS"] == 255 and params["RC_OVERRIDE_TIME"] == pytest.approx(0.5)
         conn.mav.param_set_send(1, 1, b"RC_OVERRIDE_TIME", 0.6, 9)
         m = wait_msg(conn, "PARAM_VALUE", 2.0, cond=lambda m: m.param_id == "RC_OVERRIDE_TIME")
@@ -70,7 +81,12 @@ def test_ground_station_session() -> None:
         m = wait_msg(conn, "PARAM_VALUE", 2.0, cond=lambda m: m.param_id == "ASV_FMAX_X")
         assert m is not None and m.param_value == pytest.approx(8.0)
 
-        # --- stream rate: default 50 Hz, then 10 Hz after SET_MESSAGE_INTERVAL
+        # --- stream rate: ArduPilot's default ~1 Hz, 50 Hz and 10 Hz after SET_MESSAGE_INTERVAL
+        drain(conn)
+        assert rate_of(conn, "ATTITUDE", 2.0) <= 1.5
+        ack = command(conn, 511, 30, 20_000)  # ATTITUDE every 20 ms (SCHED_LOOP_RATE 400)
+        assert ack is not None and ack.result == 0
+        time.sleep(0.2)
         drain(conn)
         assert 40 < rate_of(conn, "ATTITUDE", 1.0) < 60
         ack = command(conn, 511, 30, 100_000)  # ATTITUDE every 100 ms
@@ -136,7 +152,7 @@ def test_ground_station_session() -> None:
         assert vals["rejected"] >= 20 and vals["setpoints"] >= 30 and vals["failsafes"] == 1
         conn.close()
         foreign.close()
-    assert "rc_override: not from SYSID_MYGCS" in proc.output  # the final log line names it
+    assert "rc_override: not from MAV_GCS_SYSID" in proc.output  # the final log line names it
 
 
 def test_bad_url_and_busy_port_exit_2() -> None:

@@ -7,7 +7,7 @@ import math
 import pytest
 
 from asvpilot_sim.scenario import build_plant
-from asvpilot_sim.sitl.config import load_sitl_file
+from asvpilot_sim.sitl.plantfile import load_sitl_file
 from tools.lockstep_client import run_client
 
 from .helpers import ROOT, Sitl, free_udp_port

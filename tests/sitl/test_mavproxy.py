@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from .helpers import free_udp_port, mavproxy_exe, sitl
+from .helpers import N_PARAMS, free_udp_port, mavproxy_exe, sitl
 
 pytestmark = pytest.mark.sitl
 
@@ -36,7 +36,7 @@ def test_mavproxy_sees_mode_arming_and_parameters(tmp_path: Path) -> None:
             child.expect(r"Detected vehicle 1:1")
             child.expect(r"Mode MANUAL")  # MAVProxy decoded the Rover custom mode
             child.expect(r"Received (\d+) parameters")
-            assert int(child.match.group(1)) == 15
+            assert int(child.match.group(1)) == N_PARAMS
             child.sendline("param show RC_OVERRIDE_TIME")
             child.expect(r"RC_OVERRIDE_TIME\s+([0-9.]+)")
             assert float(child.match.group(1)) == pytest.approx(1.0)

@@ -120,12 +120,17 @@ def _sitl(scenario: str):  # type: ignore[no-untyped-def]
 
     from asvpilot.link.codec import MavCodec
     from asvpilot_sim.scenario import build_plant
-    from asvpilot_sim.sitl.config import load_sitl_file
+    from asvpilot_sim.sitl.params import FAST_BOOT
+    from asvpilot_sim.sitl.plantfile import load_sitl_file
     from asvpilot_sim.sitl.vehicle import SitlLink, SitlVehicle
 
     cfg = load_sitl_file(scenario)
     v = SitlVehicle(
-        build_plant(cfg, actuator_input="channels"), cfg.sitl, (8.0, 4.0, 2.5), log=lambda s: None
+        build_plant(cfg, actuator_input="channels"),
+        cfg.sitl,
+        (8.0, 4.0, 2.5),
+        log=lambda s: None,
+        params=FAST_BOOT,
     )
     link = SitlLink("test", MavCodec(sysid=1, compid=1), lambda d: True)
     v.add_link(link)

@@ -15,7 +15,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from asvpilot.link.codec import MavCodec
 from asvpilot_sim.scenario import build_plant
-from asvpilot_sim.sitl.config import load_sitl_file
+from asvpilot_sim.sitl.params import FAST_BOOT
+from asvpilot_sim.sitl.plantfile import load_sitl_file
 from asvpilot_sim.sitl.routing import NO_TARGET, Inbound, Router, inbound_from_message
 from asvpilot_sim.sitl.vehicle import SitlLink, SitlVehicle
 
@@ -248,6 +249,7 @@ def _vehicle(key: bytes | None = None, *, allow_unsigned: bool = False) -> Any:
         (8.0, 4.0, 2.5),
         sign_required=key is not None and not allow_unsigned,
         log=lambda s: None,
+        params=FAST_BOOT,
     )
     caps = []
     for i in range(2):

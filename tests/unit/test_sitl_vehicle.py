@@ -10,7 +10,9 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from asvpilot.link.codec import MavCodec
 from asvpilot_sim.scenario import build_plant
-from asvpilot_sim.sitl.config import load_sitl_file
+from asvpilot_sim.sitl.clock import ManualClock
+from asvpilot_sim.sitl.params import FAST_BOOT
+from asvpilot_sim.sitl.plantfile import load_sitl_file
 from asvpilot_sim.sitl.vehicle import MODE_HOLD, SitlLink, SitlVehicle
 
 IGN = 65535
@@ -33,9 +35,18 @@ class Capture:
         return out
 
 
-def _vehicle(**params: float) -> tuple[SitlVehicle, SitlLink, Capture, MavCodec]:
+def _vehicle(
+    clock: ManualClock | None = None, **params: float
+) -> tuple[SitlVehicle, SitlLink, Capture, MavCodec]:
     cfg = load_sitl_file(None)
-    v = SitlVehicle(build_plant(cfg), cfg.sitl, (8.0, 4.0, 2.5), log=lambda s: None)
+    v = SitlVehicle(
+        build_plant(cfg),
+        cfg.sitl,
+        (8.0, 4.0, 2.5),
+        log=lambda s: None,
+        clock=clock or ManualClock(),
+        params=FAST_BOOT,
+    )
     cap = Capture()
     link = SitlLink("test", MavCodec(sysid=1, compid=1), cap)
     v.add_link(link)
@@ -102,8 +113,8 @@ def test_rc_override_needs_manual_armed_and_gcs_sysid() -> None:
     assert v.counters.rejected == {"rc_override: disarmed": 1}
     _arm(v, link, gcs)
     _deliver(v, link, MavCodec(sysid=42, compid=1), sp)
-    assert v.counters.rejected["rc_override: not from SYSID_MYGCS"] == 1
-    v._set_mode(MODE_HOLD, "test")
+    assert v.counters.rejected["rc_override: not from MAV_GCS_SYSID"] == 1
+    v.set_mode(MODE_HOLD, "test")
     _deliver(v, link, gcs, sp)
     assert v.counters.rejected["rc_override: not in MANUAL"] == 1
     assert v.tau() == (0.0, 0.0, 0.0)
@@ -198,21 +209,13 @@ def test_arm_disarm_takes_exactly_1_and_0(p1: float) -> None:
     assert not v.armed and _acks(cap) == [mavlink.MAV_RESULT_ACCEPTED]
 
 
-class WallClock:
-    def __init__(self) -> None:
-        self.now = 100.0
-
-    def __call__(self) -> float:
-        return self.now
-
-
 def _param_values(cap: Capture) -> int:
     return sum(1 for m in cap.messages() if m.get_type() == "PARAM_VALUE")
 
 
 def test_param_request_list_is_rate_limited_per_link() -> None:
-    v, link, cap, gcs = _vehicle()
-    clock = v.wall_clock = WallClock()
+    clock = ManualClock()
+    v, link, cap, gcs = _vehicle(clock)
     n = len(v.params)
     req = mavlink.MAVLink_param_request_list_message(1, 1)
     data = b"".join(gcs.pack(req) for _ in range(100))  # a flood in one datagram
@@ -235,7 +238,6 @@ def test_param_request_list_is_rate_limited_per_link() -> None:
 
 def test_param_list_limit_is_per_link() -> None:
     v, link, cap, gcs = _vehicle()
-    v.wall_clock = WallClock()
     cap2 = Capture()
     link2 = SitlLink("second", MavCodec(sysid=1, compid=1), cap2)
     v.add_link(link2)
@@ -246,7 +248,7 @@ def test_param_list_limit_is_per_link() -> None:
 
 
 def test_rejection_keys_come_from_a_bounded_set() -> None:
-    from asvpilot_sim.sitl.vehicle import MAX_OTHER_REASONS, REJECT_REASONS
+    from asvpilot_sim.sitl.status import MAX_OTHER_REASONS, REJECT_REASONS
 
     v, link, _cap, gcs = _vehicle()
     _arm(v, link, gcs)
@@ -269,7 +271,7 @@ def test_rejection_keys_come_from_a_bounded_set() -> None:
         _deliver(v, link, gcs, _cmd(cmd, 0.0))
     assert set(v.counters.rejected) <= REJECT_REASONS
     assert v.counters.rejected["set_mode: unknown mode"] == 3000
-    assert v.counters.rejected["rc_override: not from SYSID_MYGCS"] == 254
+    assert v.counters.rejected["rc_override: not from MAV_GCS_SYSID"] == 254
     assert v.counters.rejected["rc_override: not addressed to us"] == 254
     assert v.counters.rejected["command: unsupported"] == 500
     for i in range(1000):  # reasons from elsewhere (the runner's handler errors)

@@ -14,8 +14,10 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from asvpilot.link.codec import MavCodec
 from asvpilot_sim.scenario import build_plant
-from asvpilot_sim.sitl.config import load_sitl_file
-from asvpilot_sim.sitl.vehicle import MAX_STREAM_HZ, SitlLink, SitlVehicle
+from asvpilot_sim.sitl.params import FAST_BOOT
+from asvpilot_sim.sitl.plantfile import load_sitl_file
+from asvpilot_sim.sitl.streams import MAX_STREAM_HZ
+from asvpilot_sim.sitl.vehicle import SitlLink, SitlVehicle
 
 ATT = mavlink.MAVLINK_MSG_ID_ATTITUDE
 
@@ -37,7 +39,9 @@ class Capture:
 
 def _vehicle() -> tuple[SitlVehicle, SitlLink, Capture]:
     cfg = load_sitl_file(None)
-    v = SitlVehicle(build_plant(cfg), cfg.sitl, (8.0, 4.0, 2.5), log=lambda s: None)
+    v = SitlVehicle(
+        build_plant(cfg), cfg.sitl, (8.0, 4.0, 2.5), log=lambda s: None, params=FAST_BOOT
+    )
     cap = Capture()
     link = SitlLink("test", MavCodec(sysid=1, compid=1), cap)
     v.add_link(link)
@@ -74,9 +78,9 @@ def test_too_fast_an_interval_is_denied_and_the_rate_stays(interval_us: int) -> 
     assert ack.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL
     assert ack.result == mavlink.MAV_RESULT_DENIED
     assert ack.target_system == 66  # answered to the sender
-    assert link.intervals[ATT] == pytest.approx(1 / 50.0)  # the default stays
-    assert _rate_hz(v, cap, "ATTITUDE", 0.0, 1.0) == pytest.approx(50, abs=1)
-    assert v.counters.rejected["stream: faster than MAX_STREAM_HZ"] == 1
+    assert link.intervals[ATT] == pytest.approx(1.0)  # the default (1 Hz) stays
+    assert _rate_hz(v, cap, "ATTITUDE", 0.0, 1.0) == pytest.approx(1, abs=1)
+    assert v.counters.rejected["stream: faster than the loop rate allows"] == 1
 
 
 def test_the_maximum_itself_is_accepted_and_served() -> None:
@@ -94,7 +98,7 @@ def test_interval_edge_values_follow_ardupilot() -> None:
     assert ack.result == mavlink.MAV_RESULT_ACCEPTED and link.intervals[ATT] == 0
     (ack,) = _send(v, link, cap, _interval(ATT, 0))  # 0: default
     assert ack.result == mavlink.MAV_RESULT_ACCEPTED
-    assert link.intervals[ATT] == pytest.approx(1 / 50.0)
+    assert link.intervals[ATT] == pytest.approx(1.0)
     (ack,) = _send(v, link, cap, _interval(ATT, 1e9))  # longer than a minute: one minute
     assert ack.result == mavlink.MAV_RESULT_ACCEPTED and link.intervals[ATT] == 60.0
 
@@ -103,7 +107,7 @@ def test_request_data_stream_is_capped_not_obeyed() -> None:
     v, link, cap = _vehicle()
     req = mavlink.MAVLink_request_data_stream_message(1, 1, mavlink.MAV_DATA_STREAM_ALL, 1000, 1)
     assert _send(v, link, cap, req) == []  # no ACK exists for this message
-    assert v.counters.rejected["stream: faster than MAX_STREAM_HZ"] == 1
+    assert v.counters.rejected["stream: faster than the loop rate allows"] == 1
     assert _rate_hz(v, cap, "ATTITUDE", 0.0, 1.0) == pytest.approx(MAX_STREAM_HZ, abs=1)
     assert all(iv >= 1 / MAX_STREAM_HZ - 1e-12 for iv in link.intervals.values())
     # a rate within the limit is obeyed as before

@@ -1,34 +1,31 @@
-"""Configuration of the SITL vehicle, and plant-only files.
+"""Configuration of the SITL vehicle: the ``sitl:`` section of a scenario or plant file.
 
-``asvpilot-sim sitl --config FILE`` accepts a full scenario file (its trajectory, duration and
-controllers are ignored) or a plant file: a scenario file without ``duration``, ``trajectory``,
-``controllers`` and ``metrics``. Both may have a ``sitl:`` section. A plant file without
-``actuator_limits`` gets the realistic Cybership II limits [-4, 8] N, +/-4 N, +/-2.5 N m.
+The files themselves are read by :mod:`asvpilot_sim.sitl.plantfile` (this module does not
+know scenarios, so that the scenario schema can include this section without a cycle).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
-from typing import Any
 
-from asvpilot.config import ConfigError, load_dataclass, load_yaml_file, param
+from asvpilot.config import param
 from asvpilot.link.setpoint import ActuatorSlots, RcChannels
 
-__all__ = ["SitlConfig", "StreamRates", "load_sitl_file"]
-
-SCENARIO_ONLY = ("duration", "trajectory", "metrics")
+__all__ = ["Origin", "SitlConfig", "StreamRates"]
 
 
 @dataclass(frozen=True, kw_only=True)
 class StreamRates:
-    """Default message rates [Hz] (0 = off); SET_MESSAGE_INTERVAL changes them per link."""
+    """Default message rates [Hz] (0 = off); SET_MESSAGE_INTERVAL changes them per link.
 
-    local_position_ned: float = param(50.0, ge=0.0, le=1000.0, doc="LOCAL_POSITION_NED", unit="Hz")
-    attitude: float = param(50.0, ge=0.0, le=1000.0, doc="ATTITUDE", unit="Hz")
+    ArduPilot's defaults: its streams run at ~1 Hz until a ground station or the companion
+    asks for more (measured on Rover SITL, docs/sitl.md)."""
+
+    local_position_ned: float = param(1.0, ge=0.0, le=1000.0, doc="LOCAL_POSITION_NED", unit="Hz")
+    attitude: float = param(1.0, ge=0.0, le=1000.0, doc="ATTITUDE", unit="Hz")
     sys_status: float = param(1.0, ge=0.0, le=100.0, doc="SYS_STATUS", unit="Hz")
     system_time: float = param(1.0, ge=0.0, le=100.0, doc="SYSTEM_TIME", unit="Hz")
-    global_position_int: float = param(5.0, ge=0.0, le=100.0, doc="GLOBAL_POSITION_INT", unit="Hz")
+    global_position_int: float = param(1.0, ge=0.0, le=100.0, doc="GLOBAL_POSITION_INT", unit="Hz")
     home_position: float = param(0.5, ge=0.0, le=10.0, doc="HOME_POSITION", unit="Hz")
     rc_channels: float = param(
         1.0, ge=0.0, le=100.0, doc="RC_CHANNELS (the overrides in use)", unit="Hz"
@@ -53,7 +50,31 @@ class SitlConfig:
 
     sysid: int = param(1, ge=1, le=255, doc="our MAVLink system id (compid is 1)")
     gcs_sysid: int = param(
-        255, ge=1, le=255, doc="only this sysid may send setpoints (param SYSID_MYGCS)"
+        255,
+        ge=1,
+        le=255,
+        doc="only this sysid may send setpoints (param MAV_GCS_SYSID, older name SYSID_MYGCS)",
+    )
+    sched_loop_rate_hz: int = param(
+        50,
+        ge=50,
+        le=400,
+        unit="Hz",
+        doc="main loop rate (param SCHED_LOOP_RATE): streams above 0.8 x it are refused",
+    )
+    prearm_s: float = param(
+        15.0,
+        ge=0.0,
+        le=600.0,
+        unit="s",
+        doc="after boot, ARM is refused this long (PreArm STATUSTEXT; param ASV_PREARM_S)",
+    )
+    ekf_origin_s: float = param(
+        11.0,
+        ge=0.0,
+        le=600.0,
+        unit="s",
+        doc="LOCAL_POSITION_NED starts this long after boot (param ASV_EKF_ORIGIN_S)",
     )
     streams: StreamRates = param(default_factory=StreamRates, doc="default stream rates")
     origin: Origin = param(default_factory=Origin, doc="NED origin for GLOBAL_POSITION_INT")
@@ -90,44 +111,3 @@ class SitlConfig:
     def __post_init__(self) -> None:
         if self.force_max is not None and not all(f > 0 for f in self.force_max):
             raise ValueError("force_max must be > 0 per axis")
-
-
-def load_sitl_file(path: str | Path | None) -> Any:
-    """Load a scenario or plant file for the SITL (None: defaults, realistic limits).
-
-    Returns a :class:`asvpilot_sim.scenario.ScenarioConfig`.
-    """
-    from asvpilot_sim.scenario import ScenarioConfig
-
-    if path is None:
-        data: Any = {}
-        source = "<defaults>"
-    else:
-        data = load_yaml_file(path)
-        source = str(path)
-    if isinstance(data, dict) and "controllers" in data:
-        return load_dataclass(ScenarioConfig, data, source=source)
-    # A plant file: complete it into a scenario with a placeholder trajectory and controller
-    # so that every plant key is validated by exactly the scenario schema.
-    plant_keys = dict(data) if isinstance(data, dict) else ({} if data is None else data)
-    if isinstance(plant_keys, dict):
-        for key in SCENARIO_ONLY:
-            if key in plant_keys:
-                raise ConfigError(
-                    source,
-                    key,
-                    "no such key in a plant file (a scenario file, "
-                    "which may have it, also needs 'controllers')",
-                )
-        # the name shows in the start line ("sitl: NAME: sysid 1, ..."): say which plant
-        plant_keys.setdefault("name", Path(path).stem if path is not None else "cybership2")
-        plant_keys.setdefault("control_rate_hz", 50.0)
-        plant_keys.setdefault(
-            "actuator_limits", {"tau_max": [8.0, 4.0, 2.5], "tau_min": [-4.0, -4.0, -2.5]}
-        )
-        plant_keys.update(
-            duration=1.0,
-            trajectory={"type": "station_keeping", "position": [0.0, 0.0]},
-            controllers=[{"type": "nn"}],
-        )
-    return load_dataclass(ScenarioConfig, plant_keys, source=source)

@@ -1,7 +1,9 @@
 """The SITL's parameters, served over the MAVLink parameter protocol.
 
-Names follow ArduPilot where ArduPilot has the setting (SYSID_MYGCS, RC_OVERRIDE_TIME,
-RCMAP_*, FS_*); the ``ASV_`` ones are ours. Values are float32 on the wire. A PARAM_SET that
+Names follow ArduPilot where ArduPilot has the setting (MAV_GCS_SYSID, RC_OVERRIDE_TIME,
+RCMAP_*, FS_*, SCHED_LOOP_RATE); the ``ASV_`` ones are ours. ``SYSID_MYGCS``, the older
+firmware's name of MAV_GCS_SYSID, is served too and is the same value: setting either sets
+both. Values are float32 on the wire. A PARAM_SET that
 is out of range, not an integer where one is needed, or read-only is refused: the vehicle
 answers with the unchanged value (ArduPilot's behaviour) and counts the rejection.
 """
@@ -16,7 +18,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from asvpilot_sim.sitl.config import SitlConfig
 
-__all__ = ["ParamSpec", "ParamTable"]
+__all__ = ["ALIASES", "FAST_BOOT", "FAST_BOOT_ARGS", "ParamSpec", "ParamTable"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -33,7 +35,11 @@ class ParamSpec:
 
 SPECS = (
     ParamSpec("SYSID_THISMAV", 1, 255, True, True, "our system id (set on the command line)"),
-    ParamSpec("SYSID_MYGCS", 1, 255, True, doc="only this sysid may send setpoints"),
+    ParamSpec("MAV_GCS_SYSID", 1, 255, True, doc="only this sysid may send setpoints"),
+    ParamSpec("SYSID_MYGCS", 1, 255, True, doc="older name of MAV_GCS_SYSID (same value)"),
+    ParamSpec("SCHED_LOOP_RATE", 50, 400, True, doc="loop rate [Hz]: streams <= 0.8 x it"),
+    ParamSpec("ASV_PREARM_S", 0, 600, doc="ARM refused this long after boot [s]"),
+    ParamSpec("ASV_EKF_ORIGIN_S", 0, 600, doc="LOCAL_POSITION_NED from this long after boot [s]"),
     ParamSpec("RC_OVERRIDE_TIME", 0.05, 120.0, doc="setpoint timeout [s] -> zero force"),
     ParamSpec("RCMAP_THROTTLE", 1, 18, True, doc="RC channel of surge"),
     ParamSpec("RCMAP_ROLL", 1, 18, True, doc="RC channel of yaw moment (steering)"),
@@ -62,6 +68,19 @@ MIXER_SPECS = (
 )
 
 
+ALIASES = {"SYSID_MYGCS": "MAV_GCS_SYSID"}
+"""Older ArduPilot names, one value with the current name."""
+
+FAST_BOOT: dict[str, float] = {"SCHED_LOOP_RATE": 400, "ASV_PREARM_S": 0, "ASV_EKF_ORIGIN_S": 0}
+"""For tests and benchmarks: no boot delays, streams up to MAX_STREAM_HZ (an autopilot
+configured for a companion, not a default one)."""
+
+FAST_BOOT_ARGS: tuple[str, ...] = tuple(
+    arg for name, value in FAST_BOOT.items() for arg in ("--param", f"{name}={value:g}")
+)
+""":data:`FAST_BOOT` as ``asvpilot-sim sitl`` arguments."""
+
+
 def _f32(x: float) -> float:
     return float(struct.unpack("<f", struct.pack("<f", x))[0])
 
@@ -80,7 +99,10 @@ class ParamTable:
         self.order = [s.name for s in specs]
         self.values: dict[str, float] = {
             "SYSID_THISMAV": cfg.sysid,
-            "SYSID_MYGCS": cfg.gcs_sysid,
+            "MAV_GCS_SYSID": cfg.gcs_sysid,
+            "SCHED_LOOP_RATE": cfg.sched_loop_rate_hz,
+            "ASV_PREARM_S": cfg.prearm_s,
+            "ASV_EKF_ORIGIN_S": cfg.ekf_origin_s,
             "RC_OVERRIDE_TIME": cfg.override_timeout_s,
             "RCMAP_THROTTLE": cfg.rc_channels.surge,
             "RCMAP_ROLL": cfg.rc_channels.yaw,
@@ -100,7 +122,10 @@ class ParamTable:
         self.values = {k: float(v) for k, v in self.values.items()}
 
     def __getitem__(self, name: str) -> float:
-        return self.values[name]
+        return self.values[ALIASES.get(name, name)]
+
+    def __contains__(self, name: object) -> bool:
+        return name in self.specs
 
     def __len__(self) -> int:
         return len(self.order)
@@ -110,6 +135,7 @@ class ParamTable:
         spec = self.specs.get(name)
         if spec is None:
             return f"unknown parameter {name!r}"
+        name = ALIASES.get(name, name)
         if spec.read_only:
             return f"{name} is read-only"
         if not math.isfinite(value):
@@ -142,7 +168,7 @@ class ParamTable:
         ptype = mavlink.MAV_PARAM_TYPE_INT32 if spec.integer else mavlink.MAV_PARAM_TYPE_REAL32
         return mavlink.MAVLink_param_value_message(
             name.encode("ascii"),
-            _f32(self.values[name]),
+            _f32(self[name]),
             ptype,
             len(self.order),
             self.order.index(name),

@@ -35,6 +35,10 @@ Bounds (the link is hostile, any sysid may send):
   CRC, so it is dropped and counted too). ArduPilot forwards unsigned packets its
   accept-unsigned callback lets in; with a key we forward only signed ones.
 
+Links are known by a key (:meth:`Router.add_link` returns it, never reused), not by their
+position in a list: :meth:`Router.remove_link` forgets a link that went away (a TCP client
+leaving) with its routes and budgets, and the others keep their keys.
+
 "Active" links: ArduPilot forwards broadcasts to the links that have routes and heartbeats
 to the links that have received MAVLink. Here both go to links that have received at least
 one accepted packet, so that a full route table (strangers' sysids) cannot cut the
@@ -126,35 +130,50 @@ class _Bucket:
 
 @dataclass
 class RouterCounters:
-    """Everything the router decided, under a fixed set of names (per-link lists have one
-    entry per link the vehicle has)."""
+    """Everything the router decided, under a fixed set of names (per-link entries for the
+    links the router has now, keyed by link key; a removed link's go to the ``retired_*``
+    totals, so the tables stay as small as the link list)."""
 
     routes_learned: int = 0
     routes_evicted: int = 0
+    routes_dropped: int = 0
+    """Routes forgotten because their link went away."""
     loopback: int = 0
     not_authentic: int = 0
     unverified: int = 0
-    forwarded_packets: list[int] = field(default_factory=list)
-    forwarded_bytes: list[int] = field(default_factory=list)
-    over_budget: list[int] = field(default_factory=list)
+    forwarded_packets: dict[int, int] = field(default_factory=dict)
+    forwarded_bytes: dict[int, int] = field(default_factory=dict)
+    over_budget: dict[int, int] = field(default_factory=dict)
     """Packets not forwarded on that link because its byte budget was spent."""
+    retired_forwarded: int = 0
+    retired_over_budget: int = 0
+
+    def add(self, link: int) -> None:
+        self.forwarded_packets[link] = 0
+        self.forwarded_bytes[link] = 0
+        self.over_budget[link] = 0
+
+    def retire(self, link: int) -> None:
+        self.retired_forwarded += self.forwarded_packets.pop(link, 0)
+        self.retired_over_budget += self.over_budget.pop(link, 0)
+        self.forwarded_bytes.pop(link, None)
 
     def summary(self) -> str:
         """One short line for the SITL log ('' while nothing was routed or refused)."""
-        fwd = sum(self.forwarded_packets)
-        drop = sum(self.over_budget)
+        fwd = sum(self.forwarded_packets.values()) + self.retired_forwarded
+        drop = sum(self.over_budget.values()) + self.retired_over_budget
         refused = self.not_authentic + self.unverified + self.loopback
         if not (fwd or drop or refused or self.routes_learned):
             return ""
         return (
-            f"routes={self.routes_learned - self.routes_evicted} "
+            f"routes={self.routes_learned - self.routes_evicted - self.routes_dropped} "
             f"evicted={self.routes_evicted} fwd={fwd} fwd_budget_drop={drop} "
             f"fwd_refused={refused}"
         )
 
 
 class Router:
-    """Routing decisions for one vehicle (sysid, compid) over a fixed list of links.
+    """Routing decisions for one vehicle (sysid, compid) over a changing set of links.
 
     Parameters
     ----------
@@ -183,19 +202,33 @@ class Router:
         self.budget_bytes_per_s = float(budget_bytes_per_s)
         self.routes: OrderedDict[tuple[int, int, int], None] = OrderedDict()
         """(sysid, compid, link), least recently seen first."""
-        self.active: list[bool] = []
+        self.active: dict[int, bool] = {}
+        """Link key -> has received an accepted packet (insertion order = added order)."""
+        self._next_key = 0
         self._buckets: dict[tuple[int, int], _Bucket] = {}
         """(input link, output link) -> its byte budget; at most links^2 entries."""
         self.counters = RouterCounters()
 
     def add_link(self) -> int:
-        """Register one more link; returns its index (the order the vehicle added them)."""
-        self.active.append(False)
-        c = self.counters
-        c.forwarded_packets.append(0)
-        c.forwarded_bytes.append(0)
-        c.over_budget.append(0)
-        return len(self.active) - 1
+        """Register one more link; returns its key (0, 1, 2, ... in order, never reused)."""
+        key = self._next_key
+        self._next_key += 1
+        self.active[key] = False
+        self.counters.add(key)
+        return key
+
+    def remove_link(self, key: int) -> None:
+        """Forget a link that went away: its routes, its budgets, its counters (folded into
+        the totals). Unknown keys are ignored."""
+        if self.active.pop(key, None) is None:
+            return
+        gone = [r for r in self.routes if r[2] == key]
+        for r in gone:
+            del self.routes[r]
+        self.counters.routes_dropped += len(gone)
+        for pair in [p for p in self._buckets if key in p]:
+            del self._buckets[pair]
+        self.counters.retire(key)
 
     # ------------------------------------------------------------------ decisions
     def route(self, pkt: Inbound, now_s: float) -> list[int]:
@@ -204,7 +237,7 @@ class Router:
         ``now_s``: a monotonic wall clock [s] for the byte budgets.
         """
         c = self.counters
-        if not 0 <= pkt.link < len(self.active):
+        if pkt.link not in self.active:
             raise ValueError(f"unknown link {pkt.link}")
         if pkt.sysid == self.sysid and pkt.compid == self.compid:
             c.loopback += 1  # our own packet came back (ArduPilot: neither learned nor sent)
@@ -221,7 +254,7 @@ class Router:
             return []
         if pkt.msgid == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
             known = {link for (s, cid, link) in self.routes if s == pkt.sysid and cid == pkt.compid}
-            out = [i for i, on in enumerate(self.active) if on and i != pkt.link and i not in known]
+            out = [i for i, on in self.active.items() if on and i != pkt.link and i not in known]
         else:
             out = self._targets(pkt)
         return [i for i in out if self._spend(pkt.link, i, pkt.size_bytes, now_s)]
@@ -241,7 +274,7 @@ class Router:
         if self.for_us(pkt) and not broadcast_system and not broadcast_component:
             return []  # it can only be for us
         if broadcast_system:
-            return [i for i, on in enumerate(self.active) if on and i != pkt.link]
+            return [i for i, on in self.active.items() if on and i != pkt.link]
         out: list[int] = []
         for s, cid, link in self.routes:
             if (

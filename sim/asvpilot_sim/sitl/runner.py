@@ -7,10 +7,15 @@ Real-time mode
     catch-up after a stall).
 Lockstep mode
     Step k: publish LOCAL_POSITION_NED and ATTITUDE for sim time t_k, wait until a setpoint
-    message arrives from SYSID_MYGCS (or ``lockstep_timeout_s`` passes, counted), then advance
+    message arrives from MAV_GCS_SYSID (or ``lockstep_timeout_s`` passes, counted), then advance
     the plant exactly one control period (1 / ``control_rate_hz``) with the resulting force.
     The run is deterministic and as fast as the two processes exchange packets. Low-rate
     streams and the failsafe timers run on sim time; HEARTBEAT stays at 1 Hz wall time.
+    While the pre-arm checks fail (``ASV_PREARM_S`` after boot; nobody can arm, so no
+    setpoint can act) steps advance at real-time pace without waiting for setpoints.
+
+Wall time comes from the vehicle's injected clock (:mod:`.clock`), or from the deadline
+scheduler's own timestamps; the runner reads no clock of its own.
 """
 
 from __future__ import annotations
@@ -19,7 +24,6 @@ import asyncio
 import math
 import signal
 import sys
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
@@ -38,10 +42,11 @@ from asvpilot.link.url import LinkUrl, LinkUrlError, parse_link_url
 from asvpilot.service.scheduler import DeadlineScheduler
 from asvpilot_sim.plant import DivergenceError
 from asvpilot_sim.scenario import ScenarioConfig, build_plant
-from asvpilot_sim.sitl.config import load_sitl_file
-from asvpilot_sim.sitl.vehicle import COMPID, SitlLink, SitlVehicle
+from asvpilot_sim.sitl.link import SitlLink
+from asvpilot_sim.sitl.plantfile import load_sitl_file
+from asvpilot_sim.sitl.vehicle import COMPID, SitlVehicle
 
-__all__ = ["SitlOptions", "run_sitl"]
+__all__ = ["ClientView", "SimClock", "SitlOptions", "prepare", "run_sitl"]
 
 FRAME_S = 0.002
 MAX_CATCH_UP_S = 0.1
@@ -109,7 +114,7 @@ def _endpoint(
     return ep, link
 
 
-class _ClientView(Transport):
+class ClientView(Transport):
     """One TCP client of a ``tcpin`` server as a transport of its own (own codec, link,
     stream rates and counters; writes are dropped when the client does not read)."""
 
@@ -141,7 +146,7 @@ def _open_link(
         )
         vehicle.add_link(link)
         return ep.transport
-    clients: dict[Any, tuple[_ClientView, SitlLink]] = {}
+    clients: dict[Any, tuple[ClientView, SitlLink]] = {}
 
     def on_data(data: bytes, source: Any) -> None:
         c = clients.get(source)
@@ -153,19 +158,21 @@ def _open_link(
 
     def on_client(cid: Any, connected: bool) -> None:
         if connected:
-            holder: list[_ClientView] = []
+            holder: list[ClientView] = []
 
             def make(on: OnData) -> Transport:
-                holder.append(_ClientView(server, cid, on))
+                holder.append(ClientView(server, cid, on))
                 return holder[0]
 
             _ep, link = _endpoint(make, f"{url}#{cid}", i, vehicle, sysid, key, clock)
             clients[cid] = (holder[0], link)
             vehicle.add_link(link)
+            if vehicle.booting(clock.t):
+                vehicle.write_boot_text(link)  # it connected while the firmware boots
         else:
             gone = clients.pop(cid, None)
-            if gone is not None and gone[1] in vehicle.links:
-                vehicle.links.remove(gone[1])
+            if gone is not None:
+                vehicle.remove_link(gone[1])
 
     server.on_client = on_client
     return server
@@ -238,6 +245,7 @@ async def run_sitl(opts: SitlOptions) -> int:
             await tr.close()
         print(f"error: {exc.strerror}", file=sys.stderr)
         return 2
+    vehicle.write_boot_text()  # on every link that has somebody to write to
     stop = asyncio.Event()
     loop = asyncio.get_running_loop()
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -269,7 +277,7 @@ def _advance(cfg: ScenarioConfig, vehicle: SitlVehicle, dt: float) -> None:
         vehicle.plant.advance(vehicle.tau(), dt)
     except DivergenceError as exc:
         vehicle.statustext(f"Plant diverged, reset: {exc.reason}"[:50])
-        vehicle._arm(False, "plant diverged")
+        vehicle.arm(False, "plant diverged")
         vehicle.plant.reset(cfg.initial.eta, cfg.initial.nu, vehicle.plant.t)
 
 
@@ -277,7 +285,7 @@ def _log_due(
     cfg: ScenarioConfig, vehicle: SitlVehicle, next_log: float, t: float, log: Callable[[str], None]
 ) -> float:
     """Print the counters line when it is due; return when the next one is."""
-    if time.monotonic() >= next_log:
+    if vehicle.clock.monotonic() >= next_log:
         log(vehicle.log_line(t))
         return next_log + cfg.sitl.log_interval_s
     return next_log
@@ -293,13 +301,16 @@ async def _realtime(
 ) -> None:
     """Frames every ``FRAME_S`` on the service's deadline scheduler (a timerfd): the stream
     grid (multiples of FRAME_S) then falls on frames, so streams leave on time instead of
-    up to a frame plus asyncio's millisecond rounding late."""
-    t0 = time.monotonic()
-    next_log = [t0 + cfg.sitl.log_interval_s]
+    up to a frame plus asyncio's millisecond rounding late. Sim time follows the
+    scheduler's timestamps from the first frame."""
+    start: list[float] = []
+    next_log = [vehicle.clock.monotonic() + cfg.sitl.log_interval_s]
     done = asyncio.Event()
 
     def frame(now: float, _missed: int) -> None:
-        dt = min(now - t0 - sim.t, MAX_CATCH_UP_S)
+        if not start:
+            start.append(now)
+        dt = min(now - start[0] - sim.t, MAX_CATCH_UP_S)
         if dt > 0:
             _advance(cfg, vehicle, dt)
             sim.t += dt
@@ -319,6 +330,25 @@ async def _realtime(
         await sched.stop()
 
 
+class _StepGate:
+    """What one lockstep step waits for: a setpoint, the timeout, or the stop signal. One
+    future and one timer per step (cheaper than tasks and ``asyncio.wait``: this is the
+    lockstep's hot path)."""
+
+    def __init__(self, loop: asyncio.AbstractEventLoop) -> None:
+        self.loop = loop
+        self.fut: asyncio.Future[bool] = loop.create_future()
+        self.fut.set_result(True)
+
+    def arm(self) -> asyncio.Future[bool]:
+        self.fut = self.loop.create_future()
+        return self.fut
+
+    def open(self, by_setpoint: bool = True) -> None:
+        if not self.fut.done():
+            self.fut.set_result(by_setpoint)
+
+
 async def _lockstep(
     cfg: ScenarioConfig,
     vehicle: SitlVehicle,
@@ -327,33 +357,40 @@ async def _lockstep(
     duration: float | None,
     log: Callable[[str], None],
 ) -> None:
+    loop = asyncio.get_running_loop()
     step = 1.0 / cfg.control_rate_hz
-    got = asyncio.Event()
-    vehicle.setpoint_event = got.set
-    next_log = time.monotonic() + cfg.sitl.log_interval_s
+    gate = _StepGate(loop)
+    vehicle.setpoint_event = gate.open
+    stopper = asyncio.ensure_future(stop.wait())
+    stopper.add_done_callback(lambda _f: gate.open(False))
+    next_log = vehicle.clock.monotonic() + cfg.sitl.log_interval_s
     k = 0
     timeout = cfg.sitl.lockstep_timeout_s
-    while not stop.is_set():
-        t = k * step
-        sim.t = t
-        got.clear()
-        lp, att = vehicle.state_messages(t)
-        vehicle.broadcast(lp)
-        vehicle.broadcast(att)
-        vehicle.tick(t, skip_state=True)
-        if duration is not None and t >= duration - 1e-9:
-            break
-        waiter = asyncio.ensure_future(got.wait())
-        stopper = asyncio.ensure_future(stop.wait())
-        done, pending = await asyncio.wait(
-            {waiter, stopper}, timeout=timeout, return_when=asyncio.FIRST_COMPLETED
-        )
-        for f in pending:
-            f.cancel()
-        if stop.is_set():
-            break
-        if waiter not in done:
-            vehicle.counters.lockstep_timeouts += 1
-        _advance(cfg, vehicle, step)
-        k += 1
-        next_log = _log_due(cfg, vehicle, next_log, t, log)
+    try:
+        while not stop.is_set():
+            t = k * step
+            sim.t = t
+            fut = gate.arm()
+            state = vehicle.state_messages(t)
+            for link in vehicle.links:
+                link.send_many(state)  # one datagram per step: one wake-up of the peer
+            vehicle.tick(t, skip_state=True)
+            if duration is not None and t >= duration - 1e-9:
+                break
+            if vehicle.booting(t):
+                # nobody can arm yet: real-time pace, no setpoint to wait for
+                fut.cancel()
+                await asyncio.sleep(step)
+            else:
+                timer = loop.call_later(timeout, gate.open, False)
+                by_setpoint = await fut
+                timer.cancel()
+                if stop.is_set():
+                    break
+                if not by_setpoint:
+                    vehicle.counters.lockstep_timeouts += 1
+            _advance(cfg, vehicle, step)
+            k += 1
+            next_log = _log_due(cfg, vehicle, next_log, t, log)
+    finally:
+        stopper.cancel()
