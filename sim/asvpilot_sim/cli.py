@@ -14,7 +14,7 @@ import dataclasses
 import math
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 from rich.console import Console
 from rich.markup import escape
@@ -147,6 +147,7 @@ def _parser() -> argparse.ArgumentParser:
         help="set a vehicle parameter at start (e.g. RC_OVERRIDE_TIME=0.5)",
     )
     sitl.add_argument("--quiet", action="store_true", help="no log lines")
+    _one_line_errors(sitl)
 
     demo = sub.add_parser(
         "demo",
@@ -339,11 +340,27 @@ def cmd_run(args: argparse.Namespace, console: Console) -> int:
     return EXIT_DIVERGED if any(log.diverged for log in logs) else EXIT_OK
 
 
+def _one_line_errors(parser: argparse.ArgumentParser) -> None:
+    """A bad argument of this subcommand is one line on stderr and exit 2 (argparse would
+    print the usage block first)."""
+
+    def error(message: str) -> NoReturn:
+        parser.exit(EXIT_USAGE, f"error: {parser.prog}: {message}\n")
+
+    setattr(parser, "error", error)  # noqa: B010 (an instance override, not an attribute)
+
+
 def cmd_sitl(args: argparse.Namespace) -> int:
     import asyncio
 
     from asvpilot_sim.sitl.runner import SitlOptions, run_sitl
 
+    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
+        raise ConfigError(
+            "command line", "--duration", "seconds of simulated time > 0", args.duration
+        )
+    if args.sysid is not None and not 0 < args.sysid < 256:
+        raise ConfigError("command line", "--sysid", "an integer 1-255", args.sysid)
     params = []
     for item in args.param:
         name, sep, value = item.partition("=")
