@@ -334,3 +334,77 @@ def test_nobody_can_put_a_vehicle_pose_on_the_companions_link() -> None:
     _deliver(v, 1, fake.pack(_hb(mavlink.MAV_TYPE_SURFACE_BOAT)))
     assert cap0.messages("LOCAL_POSITION_NED") == [] and cap0.messages("HEARTBEAT") == []
     assert v.router.counters.loopback == 2
+
+
+# ---------------------------------------------------------------- links that go away (issue 17)
+
+
+def test_a_removed_link_takes_its_routes_and_the_others_keep_their_keys() -> None:
+    r = _router(3)
+    r.route(_pkt(0, 255, 190), 0.0)  # the GCS on link 0
+    r.route(_pkt(1, 42, 1), 0.0)  # a TCP client on link 1
+    r.route(_pkt(2, 255, 191), 0.0)  # the companion on link 2
+    r.remove_link(1)
+    assert all(link != 1 for _s, _c, link in r.routes)
+    assert r.counters.routes_dropped == 1
+    # a broadcast from the companion reaches the GCS, not the departed link
+    assert r.route(_pkt(2, 255, 191), 0.1) == [0]
+    # a message for the departed system now goes nowhere, and the departed key is unknown
+    assert r.route(_pkt(0, 255, 190, msgid=76, target_system=42, target_component=1), 0.1) == []
+    with pytest.raises(ValueError):
+        r.route(_pkt(1, 42, 1), 0.2)
+    new = r.add_link()
+    assert new == 3  # never a reused key
+    r.route(_pkt(new, 7, 1), 0.2)
+    assert r.route(_pkt(2, 255, 191), 0.3) == [0, 3]
+    r.remove_link(1)  # twice: nothing happens
+    assert "routes=3" in r.counters.summary()
+
+
+def test_forwarded_counts_of_a_removed_link_stay_in_the_totals_and_tables_stay_small() -> None:
+    r = _router(1)
+    r.route(_pkt(0, 255, 190), 0.0)
+    fwd = 0
+    for k in range(200):  # clients that come, speak, are forwarded to, and leave
+        key = r.add_link()
+        r.route(_pkt(key, 100, 1), float(k))
+        fwd += len(r.route(_pkt(0, 255, 190), float(k)))
+        r.remove_link(key)
+    assert fwd == 200 and f"fwd={fwd + 200}" in r.counters.summary()
+    assert len(r.counters.forwarded_packets) == 1 and len(r.active) == 1
+    assert len(r.routes) == 1
+
+
+def test_vehicle_routes_by_link_not_by_position_after_a_link_leaves() -> None:
+    """Three links, the middle one leaves: the vehicle neither raises nor loses what the
+    others send (on main the router kept the link and the vehicle indexed by position)."""
+    v, (cap0, cap1) = _vehicle()
+    cap2 = Capture(None)
+    third = SitlLink("l2", MavCodec(sysid=1, compid=1, link_id=2), cap2)
+    v.add_link(third)
+    _deliver(v, 0, GCS.pack(_hb(mavlink.MAV_TYPE_GCS)))  # the GCS on link 0
+    _deliver(v, 1, MavCodec(sysid=42, compid=190).pack(_hb(mavlink.MAV_TYPE_GCS)))
+    v.remove_link(v.links[1])
+    assert len(v.links) == 2 and v.links[1] is third
+    for m in third.codec.feed(COMPANION.pack(_statustext("after")), datagram=True):
+        v.on_message(third, m, 0.0)
+    assert [m.text for m in cap0.messages("STATUSTEXT")] == ["after"]
+    cap1.sent.clear()
+    for m in third.codec.feed(GCS.pack(_cmd(1, 1)), datagram=True):
+        v.on_message(third, m, 0.0)  # handled: the ACK goes back on the link it came from
+    assert v.armed and cap2.messages("COMMAND_ACK") and cap1.sent == []
+
+
+def test_a_message_is_handled_even_when_forwarding_it_fails() -> None:
+    v, (_cap0, cap1) = _vehicle()
+    _deliver(v, 1, GCS.pack(_hb(mavlink.MAV_TYPE_GCS)))
+
+    def broken(data: bytes) -> bool:
+        raise OSError("gone")
+
+    _deliver(v, 0, GCS.pack(_cmd(1, 1)))
+    v.links[1].send_bytes = broken
+    sp = mavlink.MAVLink_manual_control_message(1, 500, 0, 0, 0, 0)
+    with pytest.raises(OSError):
+        _deliver(v, 0, COMPANION.pack(sp))  # forwarded (a broadcast) to the broken link
+    assert v.tau()[0] == pytest.approx(4.0)  # but applied first

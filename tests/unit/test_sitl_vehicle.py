@@ -383,3 +383,78 @@ def test_start_line_names_the_plant(tmp_path: Any) -> None:
     f = tmp_path / "harbour.yaml"
     f.write_text("plant: {mass_scale: 1.0}\n")
     assert load_sitl_file(f).name == "harbour"
+
+
+# ---------------------------------------------------------------- what is applied, every path
+
+
+def test_manual_control_shows_as_rc_input_and_servo_outputs_like_ardupilot() -> None:
+    """ArduPilot turns MANUAL_CONTROL into RC overrides: RC_CHANNELS shows the axes it set on
+    their RCMAP channels; SERVO_OUTPUT_RAW what is applied; a refused one changes neither."""
+    v, link, _cap, gcs = _vehicle(RC_OVERRIDE_TIME=0.5)
+    _arm(v, link, gcs)
+    _deliver(v, link, gcs, mavlink.MAVLink_manual_control_message(1, 500, 32767, 0, -250, 0))
+    rc, servo = _rc_and_servo(v, 0.0)
+    assert (rc[2], rc[3], rc[0]) == (1750, 0, 1375)  # sway left alone (INT16_MAX)
+    assert (servo[2], servo[3], servo[0]) == (1750, 1500, 1375)
+    assert v.params.set("MAV_GCS_SYSID", 254) is None  # the service is no longer obeyed
+    _deliver(v, link, gcs, mavlink.MAVLink_manual_control_message(1, -1000, 0, 0, 0, 0), t=0.1)
+    rc, servo = _rc_and_servo(v, 0.1)
+    assert rc[2] == 1750 and servo[2] == 1750  # not the 1000 that was sent
+    v.tick(0.7, streams=False)
+    rc, servo = _rc_and_servo(v, 0.7)
+    assert v.in_failsafe and rc == [0] * 18 and servo[2] == 1500
+
+
+def test_actuator_control_shows_in_servo_outputs_only() -> None:
+    v, link, _cap, gcs = _vehicle()
+    _arm(v, link, gcs)
+    controls = [0.0] * 8
+    controls[3], controls[4], controls[2] = 0.5, -0.5, 1.0  # surge, sway, yaw slots
+    _deliver(
+        v, link, gcs, mavlink.MAVLink_set_actuator_control_target_message(0, 0, 1, 1, controls)
+    )
+    rc, servo = _rc_and_servo(v, 0.0)
+    assert rc == [0] * 18  # not RC input
+    assert (servo[2], servo[3], servo[0]) == (1750, 1250, 2000)
+
+
+def _plant_vehicle(scenario: str) -> tuple[SitlVehicle, SitlLink, MavCodec]:
+    cfg = load_sitl_file(scenario)
+    v = SitlVehicle(
+        build_plant(cfg, actuator_input="channels"),
+        cfg.sitl,
+        (8.0, 4.0, 2.5),
+        log=lambda s: None,
+        clock=ManualClock(),
+        params=FAST_BOOT,
+    )
+    link = SitlLink("test", MavCodec(sysid=1, compid=1), Capture())
+    v.add_link(link)
+    gcs = MavCodec(sysid=255, compid=190)
+    _arm(v, link, gcs)
+    return v, link, gcs
+
+
+SCENARIOS = __import__("pathlib").Path(__file__).resolve().parents[2] / "config" / "scenarios"
+
+
+def test_servo_outputs_of_a_mixer_plant_are_the_channels_it_applies() -> None:
+    """On main SERVO_OUTPUT_RAW divided the (already normalised) channels by ASV_FMAX again:
+    full throttle showed as 1562 us."""
+    v, link, gcs = _plant_vehicle(str(SCENARIOS / "realistic-circle-thrusters.yaml"))
+    chans = [IGN] * 8 + [0] * 10
+    chans[2], chans[0] = 2000, 1250  # full throttle, steering -0.5
+    _deliver(v, link, gcs, mavlink.MAVLink_rc_channels_override_message(1, 1, *chans))
+    _rc, servo = _rc_and_servo(v, 0.0)
+    assert (servo[2], servo[0]) == (2000, 1250)
+
+
+def test_servo_outputs_of_a_thruster_plant_are_the_five_thruster_commands() -> None:
+    v, link, gcs = _plant_vehicle(str(SCENARIOS / "realistic-circle-cybership2.yaml"))
+    controls = [0.5, 0.4, -0.2, 0.3, -1.0, 0.9, 0.9, 0.9]
+    _deliver(
+        v, link, gcs, mavlink.MAVLink_set_actuator_control_target_message(0, 0, 1, 1, controls)
+    )
+    _rc, servo = _rc_and_servo(v, 0.0)
+    assert servo[:6] == [1750, 1700, 1400, 1650, 1000, 0]
