@@ -8,6 +8,7 @@ the SITL's "no setpoint" failsafe held the boat while the service kept tracking.
 
 from __future__ import annotations
 
+import contextlib
 import socket
 import time
 from pathlib import Path
@@ -31,10 +32,8 @@ def _visit(port: int, sysid: int) -> None:
     with socket.create_connection(("127.0.0.1", port), timeout=2.0) as s:
         s.sendall(codec.pack(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3)))
         s.settimeout(0.3)
-        try:
+        with contextlib.suppress(TimeoutError):
             s.recv(4096)
-        except TimeoutError:
-            pass
 
 
 def test_tcp_clients_leaving_do_not_break_manual_control_tracking(tmp_path: Path) -> None:

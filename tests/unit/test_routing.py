@@ -396,7 +396,7 @@ def test_vehicle_routes_by_link_not_by_position_after_a_link_leaves() -> None:
 
 
 def test_a_message_is_handled_even_when_forwarding_it_fails() -> None:
-    v, (_cap0, cap1) = _vehicle()
+    v, (_cap0, _cap1) = _vehicle()
     _deliver(v, 1, GCS.pack(_hb(mavlink.MAV_TYPE_GCS)))
 
     def broken(data: bytes) -> bool:
