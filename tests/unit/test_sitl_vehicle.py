@@ -458,3 +458,116 @@ def test_servo_outputs_of_a_thruster_plant_are_the_five_thruster_commands() -> N
     )
     _rc, servo = _rc_and_servo(v, 0.0)
     assert servo[:6] == [1750, 1700, 1400, 1650, 1000, 0]
+
+
+# ---------------------------------------------------------------- like a default ArduPilot (21)
+
+
+def _default_vehicle(**params: float) -> tuple[SitlVehicle, SitlLink, Capture, MavCodec]:
+    """The SITL as shipped: no FAST_BOOT."""
+    cfg = load_sitl_file(None)
+    v = SitlVehicle(
+        build_plant(cfg), cfg.sitl, (8.0, 4.0, 2.5), log=lambda s: None, clock=ManualClock()
+    )
+    cap = Capture()
+    link = SitlLink("test", MavCodec(sysid=1, compid=1), cap)
+    v.add_link(link)
+    for k, val in params.items():
+        assert v.params.set(k, val) is None
+    return v, link, cap, MavCodec(sysid=255, compid=190)
+
+
+def _types(cap: Capture) -> list[str]:
+    return [m.get_type() for m in cap.messages()]
+
+
+def test_streams_are_capped_at_0_8_of_sched_loop_rate() -> None:
+    v, link, cap, gcs = _default_vehicle()
+    assert v.params["SCHED_LOOP_RATE"] == 50
+    _deliver(v, link, gcs, _cmd(511, mavlink.MAVLINK_MSG_ID_ATTITUDE, 20_000))  # 50 Hz
+    assert _acks(cap) == [mavlink.MAV_RESULT_DENIED]
+    assert v.counters.rejected["stream: faster than the loop rate allows"] == 1
+    _deliver(v, link, gcs, _cmd(511, mavlink.MAVLINK_MSG_ID_ATTITUDE, 25_000))  # 40 Hz
+    assert _acks(cap) == [mavlink.MAV_RESULT_ACCEPTED]
+    assert v.params.set("SCHED_LOOP_RATE", 100) is None
+    _deliver(v, link, gcs, _cmd(511, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 20_000))
+    assert _acks(cap) == [mavlink.MAV_RESULT_ACCEPTED]
+    req = mavlink.MAVLink_request_data_stream_message(1, 1, mavlink.MAV_DATA_STREAM_EXTRA1, 90, 1)
+    _deliver(v, link, gcs, req)  # no ACK: capped at 80 Hz silently
+    assert link.intervals[mavlink.MAVLINK_MSG_ID_ATTITUDE] == pytest.approx(1 / 80.0)
+
+
+def test_streams_run_at_about_1_hz_without_a_request() -> None:
+    v, _link, cap, _gcs = _default_vehicle(ASV_EKF_ORIGIN_S=0)
+    for k in range(1001):
+        v.tick(k * 0.01)
+    kinds = _types(cap)
+    assert 10 <= kinds.count("ATTITUDE") <= 11 and 10 <= kinds.count("LOCAL_POSITION_NED") <= 11
+
+
+def test_arm_is_refused_with_a_prearm_reason_until_the_checks_pass() -> None:
+    v, link, cap, gcs = _default_vehicle()
+    assert v.params["ASV_PREARM_S"] == 15
+    sys_status = v.message_for(mavlink.MAVLINK_MSG_ID_SYS_STATUS, 1.0)
+    assert not sys_status.onboard_control_sensors_health & mavlink.MAV_SYS_STATUS_PREARM_CHECK
+    _deliver(v, link, gcs, _cmd(400, 1.0), t=5.0)
+    msgs = cap.messages()
+    assert [m.result for m in msgs if m.get_type() == "COMMAND_ACK"] == [mavlink.MAV_RESULT_FAILED]
+    assert any(m.get_type() == "STATUSTEXT" and m.text.startswith("PreArm: ") for m in msgs)
+    assert not v.armed and v.counters.rejected["arm: pre-arm checks failing"] == 1
+    v.tick(14.9, streams=False)
+    _deliver(v, link, gcs, _cmd(400, 1.0), t=15.0)
+    assert _acks(cap) == [mavlink.MAV_RESULT_ACCEPTED] and v.armed
+    sys_status = v.message_for(mavlink.MAVLINK_MSG_ID_SYS_STATUS, 15.0)
+    assert sys_status.onboard_control_sensors_health & mavlink.MAV_SYS_STATUS_PREARM_CHECK
+
+
+def test_prearm_reasons_are_repeated_while_disarmed() -> None:
+    v, _link, cap, _gcs = _default_vehicle(ASV_PREARM_S=100)
+    for k in range(0, 7000, 10):
+        v.tick(k * 0.01, streams=False)
+    texts = [m.text for m in cap.messages() if m.get_type() == "STATUSTEXT"]
+    assert sum(t.startswith("PreArm: ") for t in texts) == 3  # at 0, 30 and 60 s
+
+
+def test_both_gcs_sysid_names_are_one_value() -> None:
+    v, link, cap, gcs = _default_vehicle(ASV_PREARM_S=0)
+    assert v.params.set("SYSID_MYGCS", 42) is None
+    assert v.params["MAV_GCS_SYSID"] == 42
+    _deliver(v, link, gcs, mavlink.MAVLink_param_request_read_message(1, 1, b"MAV_GCS_SYSID", -1))
+    _deliver(v, link, gcs, mavlink.MAVLink_param_request_read_message(1, 1, b"SYSID_MYGCS", -1))
+    values = {m.param_id: m.param_value for m in cap.messages() if m.get_type() == "PARAM_VALUE"}
+    assert values == {"MAV_GCS_SYSID": 42.0, "SYSID_MYGCS": 42.0}
+    _arm(v, link, gcs)
+    sp = mavlink.MAVLink_manual_control_message(1, 500, 0, 0, 0, 0)
+    _deliver(v, link, gcs, sp)  # from 255: no longer the GCS
+    assert v.counters.rejected["manual_control: not from MAV_GCS_SYSID"] == 1
+    _deliver(v, link, gcs, mavlink.MAVLink_param_set_message(1, 1, b"MAV_GCS_SYSID", 255, 6))
+    _deliver(v, link, gcs, sp)
+    assert v.tau()[0] == pytest.approx(4.0) and v.params["SYSID_MYGCS"] == 255
+
+
+def test_local_position_only_after_the_ekf_origin_delay() -> None:
+    v, link, cap, gcs = _default_vehicle()
+    assert v.params["ASV_EKF_ORIGIN_S"] == 11
+    for k in range(0, 1100):
+        v.tick(k * 0.01)
+    kinds = _types(cap)
+    assert "LOCAL_POSITION_NED" not in kinds and kinds.count("ATTITUDE") >= 10
+    _deliver(v, link, gcs, _cmd(512, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED), t=10.99)
+    assert _acks(cap) == [mavlink.MAV_RESULT_DENIED]
+    assert v.state_messages(10.99)[0].get_type() == "ATTITUDE"  # lockstep sends no pose yet
+    for k in range(1100, 1300):
+        v.tick(k * 0.01)
+    msgs = cap.messages()
+    assert any(m.get_type() == "LOCAL_POSITION_NED" for m in msgs)
+    assert any(m.get_type() == "STATUSTEXT" and m.text == "EKF3 IMU0 origin set" for m in msgs)
+
+
+def test_boot_text_only_with_a_gyro_period() -> None:
+    v, _link, cap, _gcs = _default_vehicle()
+    v.write_boot_text()
+    assert cap.sent == [b"Init Gyro**\n"]
+    fast, _l, fast_cap, _g = _vehicle()
+    fast.write_boot_text()
+    assert fast_cap.sent == []
