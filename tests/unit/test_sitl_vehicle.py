@@ -10,7 +10,9 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from asvpilot.link.codec import MavCodec
 from asvpilot_sim.scenario import build_plant
-from asvpilot_sim.sitl.config import load_sitl_file
+from asvpilot_sim.sitl.clock import ManualClock
+from asvpilot_sim.sitl.params import FAST_BOOT
+from asvpilot_sim.sitl.plantfile import load_sitl_file
 from asvpilot_sim.sitl.vehicle import MODE_HOLD, SitlLink, SitlVehicle
 
 IGN = 65535
@@ -33,9 +35,18 @@ class Capture:
         return out
 
 
-def _vehicle(**params: float) -> tuple[SitlVehicle, SitlLink, Capture, MavCodec]:
+def _vehicle(
+    clock: ManualClock | None = None, **params: float
+) -> tuple[SitlVehicle, SitlLink, Capture, MavCodec]:
     cfg = load_sitl_file(None)
-    v = SitlVehicle(build_plant(cfg), cfg.sitl, (8.0, 4.0, 2.5), log=lambda s: None)
+    v = SitlVehicle(
+        build_plant(cfg),
+        cfg.sitl,
+        (8.0, 4.0, 2.5),
+        log=lambda s: None,
+        clock=clock or ManualClock(),
+        params=FAST_BOOT,
+    )
     cap = Capture()
     link = SitlLink("test", MavCodec(sysid=1, compid=1), cap)
     v.add_link(link)
@@ -102,8 +113,8 @@ def test_rc_override_needs_manual_armed_and_gcs_sysid() -> None:
     assert v.counters.rejected == {"rc_override: disarmed": 1}
     _arm(v, link, gcs)
     _deliver(v, link, MavCodec(sysid=42, compid=1), sp)
-    assert v.counters.rejected["rc_override: not from SYSID_MYGCS"] == 1
-    v._set_mode(MODE_HOLD, "test")
+    assert v.counters.rejected["rc_override: not from MAV_GCS_SYSID"] == 1
+    v.set_mode(MODE_HOLD, "test")
     _deliver(v, link, gcs, sp)
     assert v.counters.rejected["rc_override: not in MANUAL"] == 1
     assert v.tau() == (0.0, 0.0, 0.0)
@@ -198,21 +209,13 @@ def test_arm_disarm_takes_exactly_1_and_0(p1: float) -> None:
     assert not v.armed and _acks(cap) == [mavlink.MAV_RESULT_ACCEPTED]
 
 
-class WallClock:
-    def __init__(self) -> None:
-        self.now = 100.0
-
-    def __call__(self) -> float:
-        return self.now
-
-
 def _param_values(cap: Capture) -> int:
     return sum(1 for m in cap.messages() if m.get_type() == "PARAM_VALUE")
 
 
 def test_param_request_list_is_rate_limited_per_link() -> None:
-    v, link, cap, gcs = _vehicle()
-    clock = v.wall_clock = WallClock()
+    clock = ManualClock()
+    v, link, cap, gcs = _vehicle(clock)
     n = len(v.params)
     req = mavlink.MAVLink_param_request_list_message(1, 1)
     data = b"".join(gcs.pack(req) for _ in range(100))  # a flood in one datagram
@@ -235,7 +238,6 @@ def test_param_request_list_is_rate_limited_per_link() -> None:
 
 def test_param_list_limit_is_per_link() -> None:
     v, link, cap, gcs = _vehicle()
-    v.wall_clock = WallClock()
     cap2 = Capture()
     link2 = SitlLink("second", MavCodec(sysid=1, compid=1), cap2)
     v.add_link(link2)
@@ -246,7 +248,7 @@ def test_param_list_limit_is_per_link() -> None:
 
 
 def test_rejection_keys_come_from_a_bounded_set() -> None:
-    from asvpilot_sim.sitl.vehicle import MAX_OTHER_REASONS, REJECT_REASONS
+    from asvpilot_sim.sitl.status import MAX_OTHER_REASONS, REJECT_REASONS
 
     v, link, _cap, gcs = _vehicle()
     _arm(v, link, gcs)
@@ -269,7 +271,7 @@ def test_rejection_keys_come_from_a_bounded_set() -> None:
         _deliver(v, link, gcs, _cmd(cmd, 0.0))
     assert set(v.counters.rejected) <= REJECT_REASONS
     assert v.counters.rejected["set_mode: unknown mode"] == 3000
-    assert v.counters.rejected["rc_override: not from SYSID_MYGCS"] == 254
+    assert v.counters.rejected["rc_override: not from MAV_GCS_SYSID"] == 254
     assert v.counters.rejected["rc_override: not addressed to us"] == 254
     assert v.counters.rejected["command: unsupported"] == 500
     for i in range(1000):  # reasons from elsewhere (the runner's handler errors)
@@ -381,3 +383,191 @@ def test_start_line_names_the_plant(tmp_path: Any) -> None:
     f = tmp_path / "harbour.yaml"
     f.write_text("plant: {mass_scale: 1.0}\n")
     assert load_sitl_file(f).name == "harbour"
+
+
+# ---------------------------------------------------------------- what is applied, every path
+
+
+def test_manual_control_shows_as_rc_input_and_servo_outputs_like_ardupilot() -> None:
+    """ArduPilot turns MANUAL_CONTROL into RC overrides: RC_CHANNELS shows the axes it set on
+    their RCMAP channels; SERVO_OUTPUT_RAW what is applied; a refused one changes neither."""
+    v, link, _cap, gcs = _vehicle(RC_OVERRIDE_TIME=0.5)
+    _arm(v, link, gcs)
+    _deliver(v, link, gcs, mavlink.MAVLink_manual_control_message(1, 500, 32767, 0, -250, 0))
+    rc, servo = _rc_and_servo(v, 0.0)
+    assert (rc[2], rc[3], rc[0]) == (1750, 0, 1375)  # sway left alone (INT16_MAX)
+    assert (servo[2], servo[3], servo[0]) == (1750, 1500, 1375)
+    assert v.params.set("MAV_GCS_SYSID", 254) is None  # the service is no longer obeyed
+    _deliver(v, link, gcs, mavlink.MAVLink_manual_control_message(1, -1000, 0, 0, 0, 0), t=0.1)
+    rc, servo = _rc_and_servo(v, 0.1)
+    assert rc[2] == 1750 and servo[2] == 1750  # not the 1000 that was sent
+    v.tick(0.7, streams=False)
+    rc, servo = _rc_and_servo(v, 0.7)
+    assert v.in_failsafe and rc == [0] * 18 and servo[2] == 1500
+
+
+def test_actuator_control_shows_in_servo_outputs_only() -> None:
+    v, link, _cap, gcs = _vehicle()
+    _arm(v, link, gcs)
+    controls = [0.0] * 8
+    controls[3], controls[4], controls[2] = 0.5, -0.5, 1.0  # surge, sway, yaw slots
+    _deliver(
+        v, link, gcs, mavlink.MAVLink_set_actuator_control_target_message(0, 0, 1, 1, controls)
+    )
+    rc, servo = _rc_and_servo(v, 0.0)
+    assert rc == [0] * 18  # not RC input
+    assert (servo[2], servo[3], servo[0]) == (1750, 1250, 2000)
+
+
+def _plant_vehicle(scenario: str) -> tuple[SitlVehicle, SitlLink, MavCodec]:
+    cfg = load_sitl_file(scenario)
+    v = SitlVehicle(
+        build_plant(cfg, actuator_input="channels"),
+        cfg.sitl,
+        (8.0, 4.0, 2.5),
+        log=lambda s: None,
+        clock=ManualClock(),
+        params=FAST_BOOT,
+    )
+    link = SitlLink("test", MavCodec(sysid=1, compid=1), Capture())
+    v.add_link(link)
+    gcs = MavCodec(sysid=255, compid=190)
+    _arm(v, link, gcs)
+    return v, link, gcs
+
+
+SCENARIOS = __import__("pathlib").Path(__file__).resolve().parents[2] / "config" / "scenarios"
+
+
+def test_servo_outputs_of_a_mixer_plant_are_the_channels_it_applies() -> None:
+    """On main SERVO_OUTPUT_RAW divided the (already normalised) channels by ASV_FMAX again:
+    full throttle showed as 1562 us."""
+    v, link, gcs = _plant_vehicle(str(SCENARIOS / "realistic-circle-thrusters.yaml"))
+    chans = [IGN] * 8 + [0] * 10
+    chans[2], chans[0] = 2000, 1250  # full throttle, steering -0.5
+    _deliver(v, link, gcs, mavlink.MAVLink_rc_channels_override_message(1, 1, *chans))
+    _rc, servo = _rc_and_servo(v, 0.0)
+    assert (servo[2], servo[0]) == (2000, 1250)
+
+
+def test_servo_outputs_of_a_thruster_plant_are_the_five_thruster_commands() -> None:
+    v, link, gcs = _plant_vehicle(str(SCENARIOS / "realistic-circle-cybership2.yaml"))
+    controls = [0.5, 0.4, -0.2, 0.3, -1.0, 0.9, 0.9, 0.9]
+    _deliver(
+        v, link, gcs, mavlink.MAVLink_set_actuator_control_target_message(0, 0, 1, 1, controls)
+    )
+    _rc, servo = _rc_and_servo(v, 0.0)
+    assert servo[:6] == [1750, 1700, 1400, 1650, 1000, 0]
+
+
+# ---------------------------------------------------------------- like a default ArduPilot (21)
+
+
+def _default_vehicle(**params: float) -> tuple[SitlVehicle, SitlLink, Capture, MavCodec]:
+    """The SITL as shipped: no FAST_BOOT."""
+    cfg = load_sitl_file(None)
+    v = SitlVehicle(
+        build_plant(cfg), cfg.sitl, (8.0, 4.0, 2.5), log=lambda s: None, clock=ManualClock()
+    )
+    cap = Capture()
+    link = SitlLink("test", MavCodec(sysid=1, compid=1), cap)
+    v.add_link(link)
+    for k, val in params.items():
+        assert v.params.set(k, val) is None
+    return v, link, cap, MavCodec(sysid=255, compid=190)
+
+
+def _types(cap: Capture) -> list[str]:
+    return [m.get_type() for m in cap.messages()]
+
+
+def test_streams_are_capped_at_0_8_of_sched_loop_rate() -> None:
+    v, link, cap, gcs = _default_vehicle()
+    assert v.params["SCHED_LOOP_RATE"] == 50
+    _deliver(v, link, gcs, _cmd(511, mavlink.MAVLINK_MSG_ID_ATTITUDE, 20_000))  # 50 Hz
+    assert _acks(cap) == [mavlink.MAV_RESULT_DENIED]
+    assert v.counters.rejected["stream: faster than the loop rate allows"] == 1
+    _deliver(v, link, gcs, _cmd(511, mavlink.MAVLINK_MSG_ID_ATTITUDE, 25_000))  # 40 Hz
+    assert _acks(cap) == [mavlink.MAV_RESULT_ACCEPTED]
+    assert v.params.set("SCHED_LOOP_RATE", 100) is None
+    _deliver(v, link, gcs, _cmd(511, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 20_000))
+    assert _acks(cap) == [mavlink.MAV_RESULT_ACCEPTED]
+    req = mavlink.MAVLink_request_data_stream_message(1, 1, mavlink.MAV_DATA_STREAM_EXTRA1, 90, 1)
+    _deliver(v, link, gcs, req)  # no ACK: capped at 80 Hz silently
+    assert link.intervals[mavlink.MAVLINK_MSG_ID_ATTITUDE] == pytest.approx(1 / 80.0)
+
+
+def test_streams_run_at_about_1_hz_without_a_request() -> None:
+    v, _link, cap, _gcs = _default_vehicle(ASV_EKF_ORIGIN_S=0)
+    for k in range(1001):
+        v.tick(k * 0.01)
+    kinds = _types(cap)
+    assert 10 <= kinds.count("ATTITUDE") <= 11 and 10 <= kinds.count("LOCAL_POSITION_NED") <= 11
+
+
+def test_arm_is_refused_with_a_prearm_reason_until_the_checks_pass() -> None:
+    v, link, cap, gcs = _default_vehicle()
+    assert v.params["ASV_PREARM_S"] == 15
+    sys_status = v.message_for(mavlink.MAVLINK_MSG_ID_SYS_STATUS, 1.0)
+    assert not sys_status.onboard_control_sensors_health & mavlink.MAV_SYS_STATUS_PREARM_CHECK
+    _deliver(v, link, gcs, _cmd(400, 1.0), t=5.0)
+    msgs = cap.messages()
+    assert [m.result for m in msgs if m.get_type() == "COMMAND_ACK"] == [mavlink.MAV_RESULT_FAILED]
+    assert any(m.get_type() == "STATUSTEXT" and m.text.startswith("PreArm: ") for m in msgs)
+    assert not v.armed and v.counters.rejected["arm: pre-arm checks failing"] == 1
+    v.tick(14.9, streams=False)
+    _deliver(v, link, gcs, _cmd(400, 1.0), t=15.0)
+    assert _acks(cap) == [mavlink.MAV_RESULT_ACCEPTED] and v.armed
+    sys_status = v.message_for(mavlink.MAVLINK_MSG_ID_SYS_STATUS, 15.0)
+    assert sys_status.onboard_control_sensors_health & mavlink.MAV_SYS_STATUS_PREARM_CHECK
+
+
+def test_prearm_reasons_are_repeated_while_disarmed() -> None:
+    v, _link, cap, _gcs = _default_vehicle(ASV_PREARM_S=100)
+    for k in range(0, 7000, 10):
+        v.tick(k * 0.01, streams=False)
+    texts = [m.text for m in cap.messages() if m.get_type() == "STATUSTEXT"]
+    assert sum(t.startswith("PreArm: ") for t in texts) == 3  # at 0, 30 and 60 s
+
+
+def test_both_gcs_sysid_names_are_one_value() -> None:
+    v, link, cap, gcs = _default_vehicle(ASV_PREARM_S=0)
+    assert v.params.set("SYSID_MYGCS", 42) is None
+    assert v.params["MAV_GCS_SYSID"] == 42
+    _deliver(v, link, gcs, mavlink.MAVLink_param_request_read_message(1, 1, b"MAV_GCS_SYSID", -1))
+    _deliver(v, link, gcs, mavlink.MAVLink_param_request_read_message(1, 1, b"SYSID_MYGCS", -1))
+    values = {m.param_id: m.param_value for m in cap.messages() if m.get_type() == "PARAM_VALUE"}
+    assert values == {"MAV_GCS_SYSID": 42.0, "SYSID_MYGCS": 42.0}
+    _arm(v, link, gcs)
+    sp = mavlink.MAVLink_manual_control_message(1, 500, 0, 0, 0, 0)
+    _deliver(v, link, gcs, sp)  # from 255: no longer the GCS
+    assert v.counters.rejected["manual_control: not from MAV_GCS_SYSID"] == 1
+    _deliver(v, link, gcs, mavlink.MAVLink_param_set_message(1, 1, b"MAV_GCS_SYSID", 255, 6))
+    _deliver(v, link, gcs, sp)
+    assert v.tau()[0] == pytest.approx(4.0) and v.params["SYSID_MYGCS"] == 255
+
+
+def test_local_position_only_after_the_ekf_origin_delay() -> None:
+    v, link, cap, gcs = _default_vehicle()
+    assert v.params["ASV_EKF_ORIGIN_S"] == 11
+    for k in range(0, 1100):
+        v.tick(k * 0.01)
+    kinds = _types(cap)
+    assert "LOCAL_POSITION_NED" not in kinds and kinds.count("ATTITUDE") >= 10
+    _deliver(v, link, gcs, _cmd(512, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED), t=10.99)
+    assert _acks(cap) == [mavlink.MAV_RESULT_DENIED]
+    assert v.state_messages(10.99)[0].get_type() == "ATTITUDE"  # lockstep sends no pose yet
+    for k in range(1100, 1300):
+        v.tick(k * 0.01)
+    msgs = cap.messages()
+    assert any(m.get_type() == "LOCAL_POSITION_NED" for m in msgs)
+    assert any(m.get_type() == "STATUSTEXT" and m.text == "EKF3 IMU0 origin set" for m in msgs)
+
+
+def test_boot_text_only_with_a_gyro_period() -> None:
+    v, _link, cap, _gcs = _default_vehicle()
+    v.write_boot_text()
+    assert cap.sent == [b"Init Gyro**\n"]
+    fast, _l, fast_cap, _g = _vehicle()
+    fast.write_boot_text()
+    assert fast_cap.sent == []
