@@ -20,9 +20,12 @@ cannot drift from the code (a test regenerates ``docs/config.md`` and compares).
 from __future__ import annotations
 
 import contextlib
+import copy
 import dataclasses
+import functools
 import math
 import os
+import re
 import stat
 import types
 import typing
@@ -39,6 +42,7 @@ __all__ = [
     "NotRegularFileError",
     "describe",
     "load_dataclass",
+    "load_with_overrides",
     "load_yaml_file",
     "param",
     "read_regular_file",
@@ -331,8 +335,15 @@ def _check_number(value: float, meta: Mapping[str, Any], ctx: _Ctx) -> None:
         ctx.fail(f"a number {rng}", value)
 
 
+@functools.cache
+def _hints(cls: Any) -> dict[str, Any]:
+    """``typing.get_type_hints`` once per class (it dominated loading: the sweep loads a
+    scenario per sample)."""
+    return get_type_hints(cls)
+
+
 def _discriminator(cls: Any) -> tuple[str, ...] | None:
-    hints = get_type_hints(cls)
+    hints = _hints(cls)
     tp = hints.get("type")
     if tp is not None and get_origin(tp) is Literal:
         return tuple(get_args(tp))
@@ -455,7 +466,7 @@ def _load(cls: Any, data: Any, ctx: _Ctx) -> Any:
         if key not in fields:
             allowed = ", ".join(sorted(fields))
             ctx.child(str(key)).fail(f"a known key (unknown key; allowed here: {allowed})")
-    hints = get_type_hints(cls)
+    hints = _hints(cls)
     kwargs: dict[str, Any] = {}
     for name, f in fields.items():
         sub = ctx.child(name)
@@ -508,6 +519,122 @@ def load_dataclass(cls: type[T], data: Any, *, source: str, key: str = "") -> T:
     return result
 
 
+_KEY_TOKEN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*|\[\d+\]")
+
+
+def split_key(key: str) -> list[str]:
+    """``a.b[2].c`` -> ``["a", "b", "[2]", "c"]``; ValueError when ``key`` is not such a path."""
+    tokens = _KEY_TOKEN.findall(key)
+    if (
+        not tokens
+        or tokens[0].startswith("[")
+        or "".join(t if t.startswith("[") else "." + t for t in tokens).lstrip(".") != key
+    ):
+        raise ValueError(f"a key path like plant.mass_scale or initial.eta[2], got {key!r}")
+    return tokens
+
+
+def _scalar_leaf(value: Any) -> bool:
+    return isinstance(value, tuple) and all(
+        isinstance(x, int | float | str | bool) and not dataclasses.is_dataclass(x) for x in value
+    )
+
+
+def _field_class(cls: Any, name: str) -> Any:
+    """The dataclass a field holds (through Optional), or None (a union of several)."""
+    tp = _hints(cls)[name]
+    if get_origin(tp) in (Union, types.UnionType):
+        options = [a for a in get_args(tp) if a is not type(None)]
+        tp = options[0] if len(options) == 1 else None
+    return tp if dataclasses.is_dataclass(tp) else None
+
+
+def _patch(node: Any, obj: Any, cls: Any, tokens: list[str], value: Any, ctx: _Ctx) -> None:
+    """Write ``value`` at ``tokens`` into the raw ``node``, walking the loaded ``obj`` (or,
+    where the file has nothing, the class ``cls``) beside it to check every key."""
+    tok, rest = tokens[0], tokens[1:]
+    if tok.startswith("["):
+        i = int(tok[1:-1])
+        sub = ctx.child(i)
+        if not isinstance(node, list) or i >= len(node):
+            length = len(node) if isinstance(node, list) else 0
+            sub.fail(f"an existing list index (the list has {length} items)")
+        if not rest:
+            node[i] = value
+            return
+        item = obj[i] if isinstance(obj, tuple | list) and i < len(obj) else None
+        _patch(node[i], item, type(item) if dataclasses.is_dataclass(item) else None, rest,
+               value, sub)  # fmt: skip
+        return
+    sub = ctx.child(tok)
+    if cls is None or not isinstance(node, dict):
+        ctx.fail(f"a mapping to set {tok} in (write {ctx.key or 'it'} out in the file)")
+    names = {f.name for f in dataclasses.fields(cls) if f.init}
+    if tok not in names:
+        sub.fail(f"a known key (unknown key; allowed here: {', '.join(sorted(names))})")
+    if not rest:
+        node[tok] = value
+        return
+    child_obj = getattr(obj, tok, None) if obj is not None else None
+    child_cls = type(child_obj) if dataclasses.is_dataclass(child_obj) else None
+    if child_cls is None and child_obj is None:
+        child_cls = _field_class(cls, tok)
+    raw = node.get(tok)
+    if rest[0].startswith("["):
+        if not isinstance(raw, list):
+            # a list of numbers the file leaves out or writes short (K_c: 8 for 3 values):
+            # its loaded value, spelled out, is what the file means
+            if not _scalar_leaf(child_obj):
+                sub.fail("a list written out in the file (to set one of its items)", raw)
+            raw = list(child_obj)
+    elif raw is None:
+        if child_cls is None:
+            sub.fail("a mapping written out in the file (its type is not known here)")
+        raw = {}
+    node[tok] = raw
+    _patch(raw, child_obj, child_cls, rest, value, sub)
+
+
+def load_with_overrides(
+    cls: type[T],
+    data: Any,
+    overrides: Mapping[str, Any],
+    *,
+    source: str,
+    key: str = "",
+    loaded: T | None = None,
+) -> T:
+    """Load ``data`` as :func:`load_dataclass` does, with each dotted key of ``overrides``
+    (``plant.mass_scale``, ``initial.eta[2]``, ``disturbance[0].scale[1]``) set to its value
+    first, as if the file said so. Strict: an unknown key, an index past a list's end or a
+    value of the wrong type fails with a :class:`ConfigError` naming the key.
+
+    A key inside a section the file leaves out starts that section empty (its defaults); an
+    item of a list of numbers the file leaves out (or writes as one number) is set in the
+    list's loaded value. ``loaded`` is ``data`` already loaded, if the caller has it.
+    ``data`` itself is not modified.
+    """
+    base = loaded if loaded is not None else load_dataclass(cls, data, source=source, key=key)
+    raw = patched_raw(data, overrides, source=source, key=key, loaded=base)
+    return load_dataclass(cls, raw, source=source, key=key)
+
+
+def patched_raw(
+    data: Any, overrides: Mapping[str, Any], *, source: str, loaded: Any, key: str = ""
+) -> Any:
+    """The raw mapping :func:`load_with_overrides` loads (``loaded``: ``data`` loaded), to
+    write it out as a file."""
+    patched: Any = copy.deepcopy(data) if data is not None else {}
+    ctx = _Ctx(source, key)
+    for path, value in overrides.items():
+        try:
+            tokens = split_key(path)
+        except ValueError as exc:
+            raise ConfigError(source, path, str(exc)[len("a key path ") :]) from None
+        _patch(patched, loaded, type(loaded), tokens, value, ctx)
+    return patched
+
+
 @dataclasses.dataclass(frozen=True)
 class SchemaRow:
     """One documented key of a config schema."""
@@ -551,7 +678,7 @@ def _default_text_value(x: Any) -> str:
 
 def describe(cls: Any, prefix: str = "") -> Iterator[SchemaRow]:
     """Yield one :class:`SchemaRow` per key of ``cls`` and of its nested config classes."""
-    hints = get_type_hints(cls)
+    hints = _hints(cls)
     for f in dataclasses.fields(cls):
         if not f.init:
             continue

@@ -21,6 +21,7 @@ from typing import IO, Any
 import numpy as np
 
 from asvpilot.frames import wrap_pi
+from asvpilot.metrics import TrackingMetrics, error_norm, window_mask
 
 __all__ = [
     "COLUMNS",
@@ -78,42 +79,25 @@ def run_row(
     )  # fmt: skip
 
 
-def error_norm(e_x: np.ndarray, e_y: np.ndarray, e_psi: np.ndarray) -> np.ndarray:
-    """Error norm (41): sqrt(x_e^2 + y_e^2 + psi_e^2) (heading error already wrapped)."""
-    norm: np.ndarray = np.sqrt(e_x**2 + e_y**2 + e_psi**2)
-    return norm
+_SCALARS = ("rms_error_norm_ss", "max_error_norm_ss", "peak_error_norm", "iae")
 
 
 def summary_metrics(data: np.ndarray, dt: float, window: tuple[float, float]) -> dict[str, Any]:
-    """Figures over a run's rows (``COLUMNS`` order): error norm (41) RMS/max over the
-    steady-state ``window``, peak and IAE (rectangle rule, step ``dt``) over the run, the
-    largest applied |tau| per axis, and the control effort over the window per axis:
-    ``tau_tv`` (total variation of the applied tau per second, sum |tau_k+1 - tau_k| / T)
-    and ``tau_rms``."""
+    """Figures over a run's rows (``COLUMNS`` order), as defined in :mod:`asvpilot.metrics`:
+    error norm (41) RMS/max over the steady-state ``window``, peak and IAE (rectangle rule,
+    step ``dt``) over the run, the largest applied |tau| per axis, and the control effort
+    over the window per axis: ``tau_tv`` (total variation of the applied tau per second,
+    sum |tau_k+1 - tau_k| / T) and ``tau_rms``."""
     t = data[:, 0]
     en = error_norm(*(data[:, COLUMNS.index(c)] for c in ("e_x", "e_y", "e_psi")))
-    sel = (t >= window[0] - 1e-9) & (t <= window[1] + 1e-9)
-    if not sel.any():
-        sel = np.ones_like(t, dtype=bool)
-    tau = data[:, [COLUMNS.index(c) for c in ("tau_u", "tau_v", "tau_r")]]
-    return {
-        "rms_error_norm_ss": float(np.sqrt(np.mean(en[sel] ** 2))),
-        "max_error_norm_ss": float(np.max(en[sel])),
-        "peak_error_norm": float(np.max(en)),
-        "iae": float(np.sum(en[:-1]) * dt),
-        "max_abs_tau": [float(x) for x in np.max(np.abs(tau), axis=0)],
-        "tau_tv": [float(x) for x in _total_variation_rate(t[sel], tau[sel])],
-        "tau_rms": [float(x) for x in np.sqrt(np.mean(tau[sel] ** 2, axis=0))],
-    }
-
-
-def _total_variation_rate(t: np.ndarray, tau: np.ndarray) -> np.ndarray:
-    """Per column: sum of |tau_k+1 - tau_k| divided by the time spanned (0 for one row)."""
-    span = float(t[-1] - t[0]) if len(t) > 1 else 0.0
-    if span <= 0.0:
-        return np.zeros(tau.shape[1])
-    tv: np.ndarray = np.sum(np.abs(np.diff(tau, axis=0)), axis=0) / span
-    return tv
+    tau = data[:, list(_TAU)]
+    acc = TrackingMetrics(1, dt)
+    acc.add(slice(None), t, en[:, None], tau[:, :, None], window_mask(t, window), last=True)
+    res = acc.result()
+    out: dict[str, Any] = {k: float(res[k][0]) for k in _SCALARS}
+    for k in ("max_abs_tau", "tau_tv", "tau_rms"):
+        out[k] = [float(x) for x in res[k][:, 0]]
+    return out
 
 
 class RunningMetrics:

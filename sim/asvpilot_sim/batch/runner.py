@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from asvpilot.control.factory import ControllerConfig, NNConfig, PIDConfig, SMCConfig
+from asvpilot.metrics import TrackingMetrics, error_norm, window_mask
 from asvpilot.model import build_params
 from asvpilot.runlog import COLUMNS
 from asvpilot.trajectory import Reference, build_trajectory
@@ -29,6 +30,12 @@ METRIC_NAMES = (
     "max_abs_tau_u",
     "max_abs_tau_v",
     "max_abs_tau_r",
+    "tau_tv_u",
+    "tau_tv_v",
+    "tau_tv_r",
+    "tau_rms_u",
+    "tau_rms_v",
+    "tau_rms_r",
 )
 
 
@@ -227,17 +234,9 @@ def run_batch(
     dt = 1.0 / rate
     steps = round(duration * rate)
     # window membership by step index, exactly as summary_metrics selects rows by t
-    ks = np.arange(steps + 1) * dt
-    in_win = (ks >= w0 - 1e-9) & (ks <= w1 + 1e-9)
-    if not in_win.any():
-        in_win[:] = True
+    in_win = window_mask(np.arange(steps + 1) * dt, (w0, w1))
     ids = np.arange(nv)  # batch position -> vessel index
-    sum_sq = np.zeros(nv)
-    n_win = np.zeros(nv)
-    max_ss = np.full(nv, -math.inf)
-    peak = np.full(nv, -math.inf)
-    iae = np.zeros(nv)
-    max_tau = np.full((3, nv), -math.inf)
+    acc = TrackingMetrics(nv, dt)
     diverged = np.zeros(nv, dtype=bool)
     diverged_at = np.full(nv, math.nan)
     reasons = [""] * nv
@@ -258,16 +257,9 @@ def run_batch(
             ex = p.x - ref.x_d
             ey = p.y - ref.y_d
             ep = wrap_pi(p.psi - ref.psi_d)
-            en = np.sqrt(ex * ex + ey * ey + ep * ep)
-            if in_win[k]:
-                sum_sq[ids] += en * en
-                n_win[ids] += 1.0
-                max_ss[ids] = np.maximum(max_ss[ids], en)
-            peak[ids] = np.maximum(peak[ids], en)
-            if k < steps:
-                iae[ids] += en
-            for a in range(3):
-                max_tau[a, ids] = np.maximum(max_tau[a, ids], np.abs(tau[a]))
+            en = error_norm(ex, ey, ep)
+            acc.add(ids, np.array([t]), en[None], np.stack(tau)[None], in_win[k : k + 1],
+                    last=k == steps)  # fmt: skip
             control_steps[ids] += 1
             if traced:
                 _record(traces, ids, k, t, p, ref, rep, ex, ey, ep)
@@ -298,15 +290,11 @@ def run_batch(
         final[ids] = np.stack([plant.x, plant.y, plant.psi, plant.u, plant.v, plant.r], axis=1)
     ok = ~diverged
     nan = np.full(nv, math.nan)
-    metrics = {
-        "rms_error_norm_ss": np.where(ok, np.sqrt(sum_sq / np.maximum(n_win, 1.0)), nan),
-        "max_error_norm_ss": np.where(ok, max_ss, nan),
-        "peak_error_norm": np.where(ok, peak, nan),
-        "iae": np.where(ok, iae * dt, nan),
-        "max_abs_tau_u": np.where(ok, max_tau[0], nan),
-        "max_abs_tau_v": np.where(ok, max_tau[1], nan),
-        "max_abs_tau_r": np.where(ok, max_tau[2], nan),
-    }
+    figs = acc.result()
+    metrics = {k: np.where(ok, figs[k], nan) for k in METRIC_NAMES[:4]}
+    for k in ("max_abs_tau", "tau_tv", "tau_rms"):
+        for a, axis in enumerate("uvr"):
+            metrics[f"{k}_{axis}"] = np.where(ok, figs[k][a], nan)
     return BatchResult(
         diverged,
         diverged_at,
