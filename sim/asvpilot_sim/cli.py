@@ -23,7 +23,7 @@ from rich.table import Table
 
 from asvpilot import presets
 from asvpilot.config import ConfigError
-from asvpilot_sim import sweep
+from asvpilot_sim.sweep import command as sweep
 from asvpilot_sim.scenario import (
     RunLog,
     ScenarioConfig,
@@ -203,7 +203,7 @@ def _parser() -> argparse.ArgumentParser:
         metavar="START:DURATION",
         help="link down from START for DURATION seconds (repeatable)",
     )
-    sweep.add_parser(sub)  # asvpilot-sim sweep (sim/asvpilot_sim/sweep.py)
+    sweep.add_parser(sub)  # asvpilot-sim sweep (sim/asvpilot_sim/sweep/command.py)
     return p
 
 
