@@ -23,6 +23,7 @@ from rich.table import Table
 
 from asvpilot import presets
 from asvpilot.config import ConfigError
+from asvpilot_sim import tune
 from asvpilot_sim.sweep import command as sweep
 from asvpilot_sim.scenario import (
     RunLog,
@@ -204,6 +205,7 @@ def _parser() -> argparse.ArgumentParser:
         help="link down from START for DURATION seconds (repeatable)",
     )
     sweep.add_parser(sub)  # asvpilot-sim sweep (sim/asvpilot_sim/sweep/command.py)
+    tune.add_parser(sub)  # asvpilot-sim tune (sim/asvpilot_sim/tune.py)
     return p
 
 
@@ -541,6 +543,8 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_presets(args, console)
         if args.command == "sweep":
             return sweep.cmd_sweep(args, console)
+        if args.command == "tune":
+            return tune.cmd_tune(args, console)
     except ConfigError as exc:
         err.print(f"[red]error:[/red] {escape(str(exc))}", highlight=False)
         return EXIT_USAGE

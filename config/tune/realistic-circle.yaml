@@ -1,0 +1,66 @@
+# SMC, PID and NN tuned on realistic-circle (nominal plant) with the same budget
+# (6 generations x 8 candidates = 48 evaluations each), scored on 100 s of the run (steady
+# state: the last two thirds) to keep a generation to one short batch; evaluated on the
+# full 400 s run and, held out, on 8 mismatched plants of the robustness sweep (mass and
+# damping off by up to 30 %, current, random start), also 400 s.
+#
+#   asvpilot-sim tune config/tune/realistic-circle.yaml --out runs/tune-rc --workers 2
+#
+# The presets: the scenario's smc and nn_default, the robustness sweep's pid_tuned (the
+# scenario's pid_tuned uses pole placement, which the batch does not implement).
+name: realistic-circle
+description: SMC, PID and NN on realistic-circle, equal budgets, held-out mismatched plants
+training:
+  scenarios: [../scenarios/realistic-circle.yaml]
+  overrides: {duration: 100.0}
+evaluation:
+  sweep: ../sweeps/robustness.yaml
+  samples: 8
+generations: 6
+population: 8
+seed: 1
+objective:
+  tau_tv_weight: [0.01, 0.01, 0.01]
+  divergence_penalty: 10.0
+controllers:
+  - entry:
+      type: smc
+      name: smc
+      boundary_layer: 0.05
+      nominal: {parameters: skjetne2004}
+    gains:
+      boundary_layer: {range: [0.0005, 0.2], log: true}
+      L[0]: {range: [0.2, 20.0], log: true}
+      L[1]: {range: [0.5, 50.0], log: true}
+      L[2]: {range: [0.5, 50.0], log: true}
+  - entry:
+      type: pid
+      name: pid
+      K_P: [20.0, 20.0, 5.0]
+      K_D: [30.0, 30.0, 3.75]
+      K_I: [3.0, 3.0, 0.75]
+    gains:
+      K_P[0]: {range: [2.0, 200.0], log: true}
+      K_P[1]: {range: [2.0, 200.0], log: true}
+      K_P[2]: {range: [0.5, 50.0], log: true}
+      K_D[0]: {range: [3.0, 300.0], log: true}
+      K_D[1]: {range: [3.0, 300.0], log: true}
+      K_D[2]: {range: [0.4, 40.0], log: true}
+      K_I[0]: {range: [0.3, 30.0], log: true}
+      K_I[1]: {range: [0.3, 30.0], log: true}
+      K_I[2]: {range: [0.08, 8.0], log: true}
+  - entry:
+      type: nn
+      name: nn
+      k: [3.0, 3.0, 0.3]
+      K_c: 8.0
+      Gamma: 1.0
+      nu_max: [1.0, 0.5, 0.4]
+    gains:
+      k[0]: {range: [0.3, 30.0], log: true}
+      k[1]: {range: [0.3, 30.0], log: true}
+      k[2]: {range: [0.03, 3.0], log: true}
+      K_c[0]: {range: [0.8, 80.0], log: true}
+      K_c[1]: {range: [0.8, 80.0], log: true}
+      K_c[2]: {range: [0.8, 80.0], log: true}
+      Gamma: {range: [0.1, 10.0], log: true}

@@ -1,0 +1,499 @@
+"""``asvpilot-sim tune TUNE.yaml --out DIR``: controller gains tuned on the batch engine.
+
+Every controller of the file gets the same budget (generations x population). A generation
+of every controller is **one batch of vessels**: each candidate gain set runs on every
+training scenario, all candidates of all controllers side by side in one
+:func:`asvpilot_sim.batch.run_batch` (split across Dask workers when asked). The optimiser
+is CMA-ES (the ``cma`` package: derivative-free, handles noisy, badly scaled objectives of
+a few to tens of gains with bounds, and needs no model of the objective; one ``ask`` is a
+population, which is exactly one batch), in coordinates normalised to [0, 1] per gain
+(logarithmic where the file says ``log: true``).
+
+Objective of one run: steady-state RMS error norm (41) [m] plus ``tau_tv_weight`` x the
+applied force's total variation per second per axis; a run that diverges (non-finite force,
+sanity bounds: speed, yaw rate, stiffness) or whose gains the loader refuses costs
+``divergence_penalty``. A candidate's objective is the mean over the training runs.
+
+The best candidate of each controller and its hand-set entry are then run on the held-out
+evaluation set (runs of a sweep: e.g. mismatched plants) and reported apart. DIR holds
+``tuned.yaml`` (the tuned entries, ready to paste into a scenario's or the service's
+``controllers``), ``report.json``, ``history.jsonl`` (one line per generation) and
+``state.pkl`` (the optimisers after each generation: ``--resume`` continues from it).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import importlib
+import json
+import math
+import os
+import pickle
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from asvpilot.config import (
+    ConfigError,
+    _Ctx,
+    load_dataclass,
+    load_with_overrides,
+    load_yaml_file,
+    param,
+    patched_raw,
+    split_key,
+)
+from asvpilot.control.factory import ControllerConfig
+from asvpilot_sim.batch import run_batch
+from asvpilot_sim.scenario import ScenarioConfig
+
+__all__ = ["TuneConfig", "load_tune", "run_tune"]
+
+
+@dataclass(frozen=True)
+class Gain:
+    """One tuned value: ``key`` (``K_c``, ``L[1]``) in ``[lo, hi]``, log-scaled or not."""
+
+    key: str
+    lo: float
+    hi: float
+    log: bool
+
+    def value(self, z: float) -> float:
+        z = min(1.0, max(0.0, z))
+        if self.log:
+            return math.exp(math.log(self.lo) + z * (math.log(self.hi) - math.log(self.lo)))
+        return self.lo + z * (self.hi - self.lo)
+
+    def coord(self, v: float) -> float:
+        if self.log:
+            z = (math.log(v) - math.log(self.lo)) / (math.log(self.hi) - math.log(self.lo))
+        else:
+            z = (v - self.lo) / (self.hi - self.lo)
+        return min(1.0, max(0.0, z))
+
+
+def _gains(value: Any, ctx: _Ctx) -> tuple[Gain, ...]:
+    if not isinstance(value, dict) or not value:
+        ctx.fail("a mapping of controller key to {range: [lo, hi], log: true|false}")
+    out = []
+    for key, spec in value.items():
+        sub = ctx.child(str(key))
+        try:
+            split_key(str(key))
+        except ValueError:
+            sub.fail("a controller key like K_c, L[1] or boundary_layer")
+        if not isinstance(spec, dict) or set(spec) - {"range", "log"} or "range" not in spec:
+            sub.fail("{range: [lo, hi], log: true|false}", spec)
+        rng, log = spec["range"], spec.get("log", False)
+        ok = (
+            isinstance(rng, list)
+            and len(rng) == 2
+            and all(isinstance(x, int | float) and not isinstance(x, bool) for x in rng)
+        )
+        if not ok or not rng[0] < rng[1] or not all(map(math.isfinite, rng)):
+            sub.child("range").fail("[lo, hi], finite numbers with lo < hi", rng)
+        if not isinstance(log, bool):
+            sub.child("log").fail("true or false", log)
+        if log and rng[0] <= 0.0:
+            sub.child("range").fail("lo > 0 with log: true", rng)
+        out.append(Gain(str(key), float(rng[0]), float(rng[1]), log))
+    return tuple(out)
+
+
+@dataclass(frozen=True, kw_only=True)
+class TunedController:
+    """A controller entry and the gains to tune in it."""
+
+    entry: ControllerConfig = param(doc="the controller entry as in a scenario (the preset)")
+    gains: tuple[Gain, ...] = param(
+        parse=_gains,
+        type_doc="mapping of key to {range: [lo, hi], log: bool}",
+        doc="the gains to tune and their bounds (at least two)",
+    )
+
+
+@dataclass(frozen=True, kw_only=True)
+class TrainingSet:
+    """Where candidates are scored: scenario files, or runs of a sweep."""
+
+    scenarios: tuple[str, ...] = param((), doc="scenario files, relative to the tune file")
+    sweep: str = param("", doc="or: a sweep file whose first `samples` runs are the set")
+    samples: int = param(8, ge=1, le=10_000, doc="runs of `sweep` used")
+    overrides: dict[str, Any] = param(
+        default_factory=dict, doc="scenario keys set in every run (e.g. duration: 100)"
+    )
+
+
+@dataclass(frozen=True, kw_only=True)
+class Objective:
+    tau_tv_weight: tuple[float, float, float] = param(
+        (0.01, 0.01, 0.01), unit="m per (N/s), m per (N m/s)", doc="weight of tau TV per axis"
+    )
+    divergence_penalty: float = param(10.0, gt=0.0, unit="m", doc="cost of a diverged run")
+
+
+@dataclass(frozen=True, kw_only=True)
+class TuneConfig:
+    """A tuning study: controllers, training and held-out sets, one budget for all."""
+
+    name: str = param(doc="study name")
+    description: str = param("", doc="free text")
+    training: TrainingSet = param(doc="the set candidates are scored on")
+    evaluation: TrainingSet | None = param(None, doc="held-out set, reported apart")
+    generations: int = param(8, ge=1, le=1000, doc="CMA-ES generations (every controller)")
+    population: int = param(8, ge=4, le=1000, doc="candidates per generation (every controller)")
+    sigma0: float = param(0.25, gt=0.0, le=1.0, doc="initial step, normalised coordinates")
+    seed: int = param(1, ge=1, doc="optimiser seed")
+    objective: Objective = param(default_factory=Objective, doc="error and effort weights")
+    controllers: tuple[TunedController, ...] = param(doc="controllers to tune")
+
+
+def load_tune(path: Path) -> tuple[TuneConfig, Any]:
+    data = load_yaml_file(path)
+    cfg = load_dataclass(TuneConfig, data, source=str(path))
+    names = [c.entry.name for c in cfg.controllers]
+    if len(set(names)) != len(names):
+        raise ConfigError(str(path), "controllers", f"unique entry names, got {names}")
+    for i, c in enumerate(cfg.controllers):
+        if len(c.gains) < 2:
+            raise ConfigError(str(path), f"controllers[{i}].gains", "at least two gains (CMA-ES)")
+    return cfg, data
+
+
+def _scenarios(ts: TrainingSet, here: Path, what: str) -> list[ScenarioConfig]:
+    from asvpilot_sim.sweep import chunk_inputs, plan_sweep
+
+    if bool(ts.scenarios) == bool(ts.sweep):
+        raise ConfigError(str(here), what, "either scenarios or a sweep")
+    if ts.sweep:
+        spec = plan_sweep(here.parent / ts.sweep, n=ts.samples, base_overrides=ts.overrides)
+        scen, _, _ = chunk_inputs(spec, 0, spec.n_runs)
+        return scen[: spec.n_runs]  # the first controller's copy of each run
+    out = []
+    for f in ts.scenarios:
+        p = here.parent / f
+        raw = load_yaml_file(p)
+        out.append(load_with_overrides(ScenarioConfig, raw, ts.overrides, source=str(p)))
+    return out
+
+
+class _Study:
+    """Candidates as controller configs; one batch per generation."""
+
+    def __init__(self, cfg: TuneConfig, raw: Any, path: Path) -> None:
+        self.cfg = cfg
+        self.path = path
+        self.raw_entries = [c["entry"] for c in raw["controllers"]]
+        self.separate: dict[str, str] = {}
+
+    def candidate(self, i: int, z: np.ndarray[Any, Any], name: str) -> ControllerConfig:
+        tc = self.cfg.controllers[i]
+        ov = {g.key: g.value(float(x)) for g, x in zip(tc.gains, z, strict=True)}
+        ov["name"] = name
+        return load_with_overrides(
+            type(tc.entry),
+            self.raw_entries[i],
+            ov,
+            source=f"{self.path} (candidate {ov})",
+            key=f"controllers[{i}].entry",
+            loaded=tc.entry,
+        )
+
+    def tuned_entry(self, i: int, z: np.ndarray[Any, Any]) -> Any:
+        tc = self.cfg.controllers[i]
+        ov = {g.key: g.value(float(x)) for g, x in zip(tc.gains, z, strict=True)}
+        return patched_raw(self.raw_entries[i], ov, source=str(self.path), loaded=tc.entry)
+
+    def probe_sharing(self, scen: ScenarioConfig) -> None:
+        """Can candidates of one controller share a batch group (gains per vessel)? Tried
+        on a one-step run; where the batch needs a tuned value shared (e.g. the SMC's
+        boundary layer on the batch at this version), each candidate is its own group."""
+        tiny = dataclasses.replace(scen, duration=1.0 / scen.control_rate_hz)
+        for i, tc in enumerate(self.cfg.controllers):
+            a = self.candidate(i, np.full(len(tc.gains), 0.2), tc.entry.name)
+            b = self.candidate(i, np.full(len(tc.gains), 0.8), tc.entry.name)
+            try:
+                run_batch([tiny, tiny], [a, b])
+            except ValueError as exc:
+                self.separate[tc.entry.name] = str(exc)
+
+    def group_name(self, i: int, k: int) -> str:
+        name = self.cfg.controllers[i].entry.name
+        return f"{name}#{k}" if name in self.separate else name
+
+
+def _objective(res: Any, idx: np.ndarray[Any, Any], obj: Objective) -> float:
+    m = res.metrics
+    per = m["rms_error_norm_ss"][idx].copy()
+    for a, w in zip("uvr", obj.tau_tv_weight, strict=True):
+        per += w * m[f"tau_tv_{a}"][idx]
+    per = np.where(np.isfinite(per), per, obj.divergence_penalty)
+    return float(per.mean())
+
+
+def _evaluate(
+    client: Any, scen: list[ScenarioConfig], ctls: list[ControllerConfig], threads: int
+) -> Any:
+    """One batch here, or split in ``threads`` parts on Dask (vessels are independent)."""
+    if client is None or threads <= 1:
+        return run_batch(scen, ctls)
+    n = len(scen)
+    cuts = np.linspace(0, n, threads + 1).astype(int)
+    futs = [
+        client.submit(run_batch, scen[a:b], ctls[a:b], pure=False)
+        for a, b in zip(cuts[:-1], cuts[1:], strict=True)
+        if b > a
+    ]
+    parts = client.gather(futs)
+    return _Merged(parts)
+
+
+class _Merged:
+    """The metrics of batch parts, concatenated in vessel order."""
+
+    def __init__(self, parts: list[Any]) -> None:
+        self.metrics = {k: np.concatenate([p.metrics[k] for p in parts]) for k in parts[0].metrics}
+        self.diverged = np.concatenate([p.diverged for p in parts])
+        self.substeps = np.concatenate([p.substeps for p in parts])
+
+
+def _fingerprint(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()[:16]
+
+
+def run_tune(
+    path: Path,
+    out: Path,
+    *,
+    resume: bool = False,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    in_process: bool = True,
+    log: Any = print,
+) -> dict[str, Any]:
+    """Tune every controller of ``path`` (equal budgets), evaluate on the held-out set,
+    write ``out/tuned.yaml`` and ``out/report.json``; returns the report."""
+    cma: Any = importlib.import_module("cma")
+    from asvpilot_sim.sweep.execute import open_executor
+
+    cfg, raw = load_tune(path)
+    study = _Study(cfg, raw, path)
+    train = _scenarios(cfg.training, path, "training")
+    held = _scenarios(cfg.evaluation, path, "evaluation") if cfg.evaluation else []
+    study.probe_sharing(train[0])
+    out.mkdir(parents=True, exist_ok=True)
+    state_path = out / "state.pkl"
+    fp = _fingerprint(path)
+    state: dict[str, Any]
+    if state_path.exists():
+        state = pickle.loads(state_path.read_bytes())
+        if not resume:
+            raise ConfigError(str(out), "", "an empty folder (a study is there: --resume)")
+        if state["fingerprint"] != fp:
+            raise ConfigError(str(out), "", "a folder of this tune file (it holds another)")
+    else:
+        es = []
+        for i, tc in enumerate(cfg.controllers):
+            x0 = [g.coord(_current(tc.entry, g.key)) for g in tc.gains]
+            opts = {"bounds": [0.0, 1.0], "popsize": cfg.population, "seed": cfg.seed + i,
+                    "verbose": -9}  # fmt: skip
+            es.append(cma.CMAEvolutionStrategy(x0, cfg.sigma0, opts))
+        state = {"fingerprint": fp, "generation": 0, "es": es, "best": [None] * len(es)}
+    ex = open_executor(scheduler, workers, in_process)
+    t_start = time.perf_counter()
+    cpu0 = time.process_time()
+    try:
+        while state["generation"] < cfg.generations:
+            g = state["generation"]
+            t0 = time.perf_counter()
+            asks = [e.ask() for e in state["es"]]
+            scen: list[ScenarioConfig] = []
+            ctls: list[ControllerConfig] = []
+            slots: list[list[np.ndarray[Any, Any]]] = []
+            failed: list[list[bool]] = []
+            for i, xs in enumerate(asks):
+                slots.append([])
+                failed.append([])
+                for k, x in enumerate(xs):
+                    try:
+                        c = study.candidate(i, np.asarray(x), study.group_name(i, k))
+                    except ConfigError:
+                        slots[i].append(np.array([], dtype=int))
+                        failed[i].append(True)
+                        continue
+                    start = len(scen)
+                    scen.extend(train)
+                    ctls.extend([c] * len(train))
+                    slots[i].append(np.arange(start, start + len(train)))
+                    failed[i].append(False)
+            res = _evaluate(ex.client, scen, ctls, ex.threads)
+            line: dict[str, Any] = {"generation": g + 1, "vessels": len(scen)}
+            for i, (e, xs) in enumerate(zip(state["es"], asks, strict=True)):
+                f = [
+                    cfg.objective.divergence_penalty
+                    if failed[i][k]
+                    else _objective(res, slots[i][k], cfg.objective)
+                    for k in range(len(xs))
+                ]
+                e.tell(xs, f)
+                k_best = int(np.argmin(f))
+                if state["best"][i] is None or f[k_best] < state["best"][i][0]:
+                    state["best"][i] = (f[k_best], np.asarray(xs[k_best]).copy())
+                name = cfg.controllers[i].entry.name
+                line[name] = {"best": state["best"][i][0], "generation_best": f[k_best],
+                              "median": float(np.median(f))}  # fmt: skip
+            line["wall_s"] = time.perf_counter() - t0
+            state["generation"] = g + 1
+            tmp = out / ".state.pkl.tmp"
+            tmp.write_bytes(pickle.dumps(state))
+            os.replace(tmp, state_path)
+            with open(out / "history.jsonl", "a") as fh:
+                fh.write(json.dumps(line) + "\n")
+            log(
+                f"generation {g + 1}/{cfg.generations}: "
+                + ", ".join(f"{n} {line[n]['best']:.5g}" for n in _names(cfg))
+                + f" ({line['wall_s']:.0f} s)"
+            )
+        report = _report(cfg, study, state, train, held, ex)
+    finally:
+        ex.close()
+    report["tuning_wall_s"] = time.perf_counter() - t_start
+    report["tuning_cpu_s_client"] = time.process_time() - cpu0
+    tuned = [study.tuned_entry(i, state["best"][i][1]) for i in range(len(cfg.controllers))]
+    for t in tuned:
+        t["name"] = f"{t['name']}_tuned"
+    (out / "tuned.yaml").write_text(
+        f"# asvpilot-sim tune {path}: {cfg.generations} generations x {cfg.population} "
+        "candidates per controller\n# paste into a scenario's or the service's controllers\n"
+        + yaml.safe_dump({"controllers": tuned}, sort_keys=False, default_flow_style=None)
+    )
+    (out / "report.json").write_text(json.dumps(report, indent=2) + "\n")
+    return report
+
+
+def _names(cfg: TuneConfig) -> list[str]:
+    return [c.entry.name for c in cfg.controllers]
+
+
+def _current(entry: ControllerConfig, key: str) -> float:
+    obj: Any = entry
+    for tok in split_key(key):
+        obj = obj[int(tok[1:-1])] if tok.startswith("[") else getattr(obj, tok)
+        if isinstance(obj, tuple) and len(obj) == 1:
+            obj = obj[0]
+    if isinstance(obj, tuple):  # a scalar shorthand loaded as a vector / matrix diagonal
+        obj = obj[0]
+    return float(obj)
+
+
+def _stats(res: Any, idx: np.ndarray[Any, Any], obj: Objective) -> dict[str, Any]:
+    e = res.metrics["rms_error_norm_ss"][idx]
+    ok = np.isfinite(e)
+    tv = np.stack([res.metrics[f"tau_tv_{a}"][idx] for a in "uvr"])
+    return {
+        "runs": int(idx.size),
+        "diverged": int((~ok).sum()),
+        "rms_error_norm_ss_m": {
+            "mean": float(e[ok].mean()) if ok.any() else None,
+            "p50": float(np.median(e[ok])) if ok.any() else None,
+            "p95": float(np.percentile(e[ok], 95)) if ok.any() else None,
+            "max": float(e[ok].max()) if ok.any() else None,
+        },
+        "tau_tv_mean_per_axis": [float(np.nanmean(t)) if ok.any() else None for t in tv],
+        "objective": _objective(res, idx, obj),
+    }
+
+
+def _report(
+    cfg: TuneConfig, study: _Study, state: dict[str, Any], train: list[ScenarioConfig],
+    held: list[ScenarioConfig], ex: Any,
+) -> dict[str, Any]:  # fmt: skip
+    """Preset and tuned entry of every controller on the training and held-out sets."""
+    out: dict[str, Any] = {
+        "study": cfg.name,
+        "budget": {"generations": cfg.generations, "population": cfg.population,
+                   "evaluations_per_controller": cfg.generations * cfg.population},  # fmt: skip
+        "objective": dataclasses.asdict(cfg.objective),
+        "separate_groups": study.separate,
+        "controllers": {},
+    }
+    for label, sset in (("training", train), ("held_out", held)):
+        if not sset:
+            continue
+        scen: list[ScenarioConfig] = []
+        ctls: list[ControllerConfig] = []
+        idx: dict[tuple[str, str], np.ndarray[Any, Any]] = {}
+        for i, tc in enumerate(cfg.controllers):
+            tuned = study.candidate(i, state["best"][i][1], f"{tc.entry.name}_tuned")
+            for kind, c in (("preset", tc.entry), ("tuned", tuned)):
+                idx[(tc.entry.name, kind)] = np.arange(len(scen), len(scen) + len(sset))
+                scen.extend(sset)
+                ctls.extend([c] * len(sset))
+        res = _evaluate(ex.client, scen, ctls, ex.threads)
+        for i, tc in enumerate(cfg.controllers):
+            name = tc.entry.name
+            entry = out["controllers"].setdefault(
+                name,
+                {"tuned_values": {g.key: g.value(float(x)) for g, x in
+                                  zip(tc.gains, state["best"][i][1], strict=True)},  # fmt: skip
+                 "best_training_objective": state["best"][i][0]},  # fmt: skip
+            )
+            entry[label] = {k: _stats(res, idx[(name, k)], cfg.objective)
+                            for k in ("preset", "tuned")}  # fmt: skip
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# Command line (registered by asvpilot_sim.cli)
+
+
+def add_parser(sub: Any) -> None:
+    tp = sub.add_parser(
+        "tune",
+        help="tune controller gains on the batch engine (CMA-ES, equal budgets)",
+        description="Tune the gains of every controller of TUNE.yaml on its training set, "
+        "one batch of vessels per generation; evaluate the tuned and the hand-set entries on "
+        "the held-out set; write OUT/tuned.yaml and OUT/report.json. Exit 0 done, 2 bad input.",
+    )
+    tp.add_argument("tune", type=Path, help="tune YAML (see docs/sweep.md#tuning)")
+    tp.add_argument("--out", type=Path, required=True, help="output folder")
+    tp.add_argument("--resume", action="store_true", help="continue the study in OUT")
+    tp.add_argument("--scheduler", default=None, help="split each batch on this Dask cluster")
+    tp.add_argument("--workers", type=int, default=None, help="... or on a LocalCluster")
+
+
+def cmd_tune(args: Any, console: Any) -> int:
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError("command line", "--workers", "an integer >= 1", args.workers)
+    in_process = args.scheduler is None and args.workers is None
+    rep = run_tune(
+        args.tune,
+        args.out,
+        resume=args.resume,
+        scheduler=args.scheduler,
+        workers=args.workers,
+        in_process=in_process,
+        log=lambda s: console.print(s, markup=False),
+    )
+    for name, e in rep["controllers"].items():
+        for label in ("training", "held_out"):
+            if label in e:
+                p, t = e[label]["preset"], e[label]["tuned"]
+                console.print(
+                    f"  {name} {label}: preset RMS mean {_fmt(p)} m ({p['diverged']} diverged), "
+                    f"tuned {_fmt(t)} m ({t['diverged']} diverged)",
+                    markup=False,
+                )
+    console.print(f"tuned entries: {args.out / 'tuned.yaml'}", markup=False)
+    return 0
+
+
+def _fmt(s: dict[str, Any]) -> str:
+    v = s["rms_error_norm_ss_m"]["mean"]
+    return "-" if v is None else f"{v:.4g}"
