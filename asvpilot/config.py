@@ -586,7 +586,7 @@ def _patch(node: Any, obj: Any, cls: Any, tokens: list[str], value: Any, ctx: _C
             # its loaded value, spelled out, is what the file means
             if not _scalar_leaf(child_obj):
                 sub.fail("a list written out in the file (to set one of its items)", raw)
-            raw = list(child_obj)
+            raw = list(typing.cast(tuple[Any, ...], child_obj))
     elif raw is None:
         if child_cls is None:
             sub.fail("a mapping written out in the file (its type is not known here)")

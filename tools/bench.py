@@ -343,16 +343,11 @@ def bench_allocation(number: int, repeat: int) -> dict[str, Any]:
     }
 
 
-def _sweep_plan(n: int, duration: float | None, chunk: int) -> Any:
-    import dataclasses
-
+def _sweep_plan(n: int, duration: float | None) -> Any:
     from asvpilot_sim.sweep import plan_sweep
 
-    plan = plan_sweep(ROOT / "config" / "sweeps" / "robustness.yaml", n=n, chunk_size=chunk)
-    if duration is None:
-        return plan
-    scen = tuple(dataclasses.replace(s, duration=duration) for s in plan.scenarios)
-    return dataclasses.replace(plan, scenarios=scen, fingerprint=f"{plan.fingerprint}-{duration}")
+    over = {} if duration is None else {"duration": duration}
+    return plan_sweep(ROOT / "config" / "sweeps" / "robustness.yaml", n=n, base_overrides=over)
 
 
 def bench_sweep(*, quick: bool, full: bool, full_out: Path | None = None) -> dict[str, Any]:
@@ -366,12 +361,12 @@ def bench_sweep(*, quick: bool, full: bool, full_out: Path | None = None) -> dic
     import tempfile
 
     from asvpilot_sim.batch import run_batch
-    from asvpilot_sim.sweep import _chunk_payload, run_sweep
+    from asvpilot_sim.sweep import chunk_inputs, run_sweep
 
     out: dict[str, Any] = {"cores": os.cpu_count()}
     shipped: dict[str, Any] = {}
     if full:  # first, while nothing else of ours runs
-        fplan = _sweep_plan(1000, None, 500)
+        fplan = _sweep_plan(1000, None)
         load = os.getloadavg()[0]
         fout = full_out or Path(tempfile.mkdtemp(prefix="robustness-"))
         rep = run_sweep(fplan, fout, progress=False, plots=True)
@@ -379,7 +374,8 @@ def bench_sweep(*, quick: bool, full: bool, full_out: Path | None = None) -> dic
             "wall_s": rep.wall_time_s,
             "under_10_min": rep.wall_time_s < 600.0,
             "executor": rep.executor,
-            "runs": len(fplan.runs) * len(fplan.controllers),
+            "chunk_runs": rep.chunk_size,
+            "runs": fplan.n_runs * len(fplan.controllers),
             "loadavg_1min": [load, os.getloadavg()[0]],
             "chunk_cpu_s": rep.summary["chunk_cpu_s"],
             "out": str(fout),
@@ -392,9 +388,10 @@ def bench_sweep(*, quick: bool, full: bool, full_out: Path | None = None) -> dic
         "figure that does not depend on what else the shared machine runs",
         "simulated_s": sim_s,
     }
-    for samples in (100, 200) if quick else (100, 500, 1000):
-        plan = _sweep_plan(samples, sim_s, samples)
-        scen, ctls, _ = _chunk_payload(plan, 0, samples)
+    sizes = (100, 200) if quick else (100, 500, 1000, 2500)
+    for samples in sizes:
+        plan = _sweep_plan(samples, sim_s)
+        scen, ctls, _ = chunk_inputs(plan, 0, samples)
         load0 = os.getloadavg()[0]
         c0, t0 = time.process_time(), time.perf_counter()
         res = run_batch(scen, ctls)
@@ -434,12 +431,15 @@ def bench_sweep(*, quick: bool, full: bool, full_out: Path | None = None) -> dic
     }
     # 3. the same (reduced) sweep on 1 and 2 Dask workers
     dsamples, dchunk = (20, 5) if quick else (200, 50)
-    dplan = _sweep_plan(dsamples, sim_s, dchunk)
+    dplan = _sweep_plan(dsamples, sim_s)
     scaling: dict[str, Any] = {"samples": dsamples, "chunk_size": dchunk, "simulated_s": sim_s}
     with tempfile.TemporaryDirectory() as tmp:
         for w in (1, 2):
             load = os.getloadavg()[0]
-            rep = run_sweep(dplan, Path(tmp) / f"w{w}", workers=w, progress=False, plots=False)
+            rep = run_sweep(
+                dplan, Path(tmp) / f"w{w}", chunk_size=dchunk, workers=w, progress=False,
+                plots=False,
+            )
             scaling[f"workers_{w}"] = {"wall_s": rep.wall_time_s, "loadavg_1min": load,
                                        "chunk_cpu_s": rep.summary["chunk_cpu_s"]}  # fmt: skip
     scaling["speedup_2_vs_1"] = scaling["workers_1"]["wall_s"] / scaling["workers_2"]["wall_s"]

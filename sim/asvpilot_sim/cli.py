@@ -24,7 +24,6 @@ from rich.table import Table
 from asvpilot import presets
 from asvpilot.config import ConfigError
 from asvpilot_sim import tune
-from asvpilot_sim.sweep import command as sweep
 from asvpilot_sim.scenario import (
     RunLog,
     ScenarioConfig,
@@ -32,6 +31,7 @@ from asvpilot_sim.scenario import (
     run_controller,
     write_outputs,
 )
+from asvpilot_sim.sweep import command as sweep
 
 EXIT_OK = 0
 EXIT_DIVERGED = 1

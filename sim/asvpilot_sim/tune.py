@@ -26,6 +26,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import importlib
+import itertools
 import json
 import math
 import os
@@ -147,7 +148,12 @@ class TuneConfig:
     training: TrainingSet = param(doc="the set candidates are scored on")
     evaluation: TrainingSet | None = param(None, doc="held-out set, reported apart")
     generations: int = param(8, ge=1, le=1000, doc="CMA-ES generations (every controller)")
-    population: int = param(8, ge=4, le=1000, doc="candidates per generation (every controller)")
+    population: int = param(
+        8,
+        ge=4,
+        le=1000,
+        doc="candidates per generation (every controller; the first: preset)",
+    )
     sigma0: float = param(0.25, gt=0.0, le=1.0, doc="initial step, normalised coordinates")
     seed: int = param(1, ge=1, doc="optimiser seed")
     objective: Objective = param(default_factory=Objective, doc="error and effort weights")
@@ -194,7 +200,7 @@ class _Study:
 
     def candidate(self, i: int, z: np.ndarray[Any, Any], name: str) -> ControllerConfig:
         tc = self.cfg.controllers[i]
-        ov = {g.key: g.value(float(x)) for g, x in zip(tc.gains, z, strict=True)}
+        ov: dict[str, Any] = {g.key: g.value(float(x)) for g, x in zip(tc.gains, z, strict=True)}
         ov["name"] = name
         return load_with_overrides(
             type(tc.entry),
@@ -247,7 +253,7 @@ def _evaluate(
     cuts = np.linspace(0, n, threads + 1).astype(int)
     futs = [
         client.submit(run_batch, scen[a:b], ctls[a:b], pure=False)
-        for a, b in zip(cuts[:-1], cuts[1:], strict=True)
+        for a, b in itertools.pairwise(cuts)
         if b > a
     ]
     parts = client.gather(futs)
@@ -301,9 +307,14 @@ def run_tune(
         es = []
         for i, tc in enumerate(cfg.controllers):
             x0 = [g.coord(_current(tc.entry, g.key)) for g in tc.gains]
-            opts = {"bounds": [0.0, 1.0], "popsize": cfg.population, "seed": cfg.seed + i,
-                    "verbose": -9}  # fmt: skip
+            opts = {
+                "bounds": [0.0, 1.0],
+                "popsize": cfg.population,
+                "seed": cfg.seed + i,
+                "verbose": -9,
+            }
             es.append(cma.CMAEvolutionStrategy(x0, cfg.sigma0, opts))
+            es[-1].inject([x0], force=True)  # the preset is a candidate of generation 1
         state = {"fingerprint": fp, "generation": 0, "es": es, "best": [None] * len(es)}
     ex = open_executor(scheduler, workers, in_process)
     t_start = time.perf_counter()
@@ -346,8 +357,11 @@ def run_tune(
                 if state["best"][i] is None or f[k_best] < state["best"][i][0]:
                     state["best"][i] = (f[k_best], np.asarray(xs[k_best]).copy())
                 name = cfg.controllers[i].entry.name
-                line[name] = {"best": state["best"][i][0], "generation_best": f[k_best],
-                              "median": float(np.median(f))}  # fmt: skip
+                line[name] = {
+                    "best": state["best"][i][0],
+                    "generation_best": f[k_best],
+                    "median": float(np.median(f)),
+                }
             line["wall_s"] = time.perf_counter() - t0
             state["generation"] = g + 1
             tmp = out / ".state.pkl.tmp"
@@ -411,14 +425,21 @@ def _stats(res: Any, idx: np.ndarray[Any, Any], obj: Objective) -> dict[str, Any
 
 
 def _report(
-    cfg: TuneConfig, study: _Study, state: dict[str, Any], train: list[ScenarioConfig],
-    held: list[ScenarioConfig], ex: Any,
-) -> dict[str, Any]:  # fmt: skip
+    cfg: TuneConfig,
+    study: _Study,
+    state: dict[str, Any],
+    train: list[ScenarioConfig],
+    held: list[ScenarioConfig],
+    ex: Any,
+) -> dict[str, Any]:
     """Preset and tuned entry of every controller on the training and held-out sets."""
     out: dict[str, Any] = {
         "study": cfg.name,
-        "budget": {"generations": cfg.generations, "population": cfg.population,
-                   "evaluations_per_controller": cfg.generations * cfg.population},  # fmt: skip
+        "budget": {
+            "generations": cfg.generations,
+            "population": cfg.population,
+            "evaluations_per_controller": cfg.generations * cfg.population,
+        },
         "objective": dataclasses.asdict(cfg.objective),
         "separate_groups": study.separate,
         "controllers": {},
@@ -440,12 +461,17 @@ def _report(
             name = tc.entry.name
             entry = out["controllers"].setdefault(
                 name,
-                {"tuned_values": {g.key: g.value(float(x)) for g, x in
-                                  zip(tc.gains, state["best"][i][1], strict=True)},  # fmt: skip
-                 "best_training_objective": state["best"][i][0]},  # fmt: skip
+                {
+                    "tuned_values": {
+                        g.key: g.value(float(x))
+                        for g, x in zip(tc.gains, state["best"][i][1], strict=True)
+                    },
+                    "best_training_objective": state["best"][i][0],
+                },
             )
-            entry[label] = {k: _stats(res, idx[(name, k)], cfg.objective)
-                            for k in ("preset", "tuned")}  # fmt: skip
+            entry[label] = {
+                k: _stats(res, idx[(name, k)], cfg.objective) for k in ("preset", "tuned")
+            }
     return out
 
 

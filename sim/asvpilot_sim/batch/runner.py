@@ -292,9 +292,9 @@ def run_batch(
     nan = np.full(nv, math.nan)
     figs = acc.result()
     metrics = {k: np.where(ok, figs[k], nan) for k in METRIC_NAMES[:4]}
-    for k in ("max_abs_tau", "tau_tv", "tau_rms"):
+    for fig in ("max_abs_tau", "tau_tv", "tau_rms"):
         for a, axis in enumerate("uvr"):
-            metrics[f"{k}_{axis}"] = np.where(ok, figs[k][a], nan)
+            metrics[f"{fig}_{axis}"] = np.where(ok, figs[fig][a], nan)
     return BatchResult(
         diverged,
         diverged_at,

@@ -104,9 +104,8 @@ def run_task(
     pa = _pa()
     t0, c0 = time.perf_counter(), time.process_time()
     built = build_runs(spec, a, b)
-    ok = [(run, scen, ctls) for run, scen, ctls, err in built if not err]
-    scenarios = [s for _, s, cs in ok for _ in cs]  # type: ignore[union-attr]
-    controllers = [c for _, _, cs in ok for c in cs]  # type: ignore[union-attr]
+    scenarios = [s for _, s, cs, _ in built if s is not None and cs for _ in cs]
+    controllers = [c for _, s, cs, _ in built if s is not None and cs for c in cs]
     duration = spec.base.duration
     res = (
         run_batch(
@@ -229,7 +228,9 @@ def open_executor(
         n_workers=n,
         threads_per_worker=1,
         processes=True,
-        dashboard_address=":8787" if dashboard else None,
+        # the scheduler always serves HTTP (health routes): on a free port unless asked
+        dashboard_address=":8787" if dashboard else ":0",
+        scheduler_kwargs=None if dashboard else {"dashboard": False},
         silence_logs=40,
     )
     client = distributed.Client(cluster)
@@ -419,7 +420,7 @@ def run_sweep(
 
     out.mkdir(parents=True, exist_ok=True)
     chunks_dir, resumed_size = _prepare_dir(out, spec, resume, chunk_size)
-    size = chunk_size or spec.config.chunk_size or resumed_size
+    size = chunk_size or resumed_size or spec.config.chunk_size or None
     t0 = time.perf_counter()
     ex = open_executor(scheduler, workers, in_process, dashboard)
     try:

@@ -94,7 +94,7 @@ def code_version() -> str:
 
     h = hashlib.sha256()
     for pkg in (asvpilot, asvpilot_sim):
-        root = Path(pkg.__file__).parent
+        root = Path(str(pkg.__file__)).parent
         for p in sorted(root.rglob("*.py")):
             h.update(str(p.relative_to(root)).encode())
             h.update(p.read_bytes())
@@ -213,6 +213,7 @@ def scenario_document(spec: SweepSpec, index: int) -> dict[str, Any]:
         patched_raw(raw, controller_overrides(ctl.name, run.values), source=src, loaded=ctl)
         for raw, ctl in zip(spec.controllers_raw, spec.controllers, strict=True)
     ]
+    assert isinstance(doc, dict)
     doc["name"] = f"{spec.config.name}-run-{index}"
     doc["description"] = f"run {index} of sweep {spec.path.name}: values {run.values}"
     return doc
