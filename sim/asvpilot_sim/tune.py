@@ -303,6 +303,7 @@ def run_tune(
             raise ConfigError(str(out), "", "an empty folder (a study is there: --resume)")
         if state["fingerprint"] != fp:
             raise ConfigError(str(out), "", "a folder of this tune file (it holds another)")
+        np.random.set_state(state["np_random"])  # cma draws from numpy's global generator
     else:
         es = []
         for i, tc in enumerate(cfg.controllers):
@@ -364,6 +365,7 @@ def run_tune(
                 }
             line["wall_s"] = time.perf_counter() - t0
             state["generation"] = g + 1
+            state["np_random"] = np.random.get_state()
             tmp = out / ".state.pkl.tmp"
             tmp.write_bytes(pickle.dumps(state))
             os.replace(tmp, state_path)
