@@ -23,7 +23,7 @@ from rich.table import Table
 
 from asvpilot import presets
 from asvpilot.config import ConfigError
-from asvpilot_sim import sweep
+from asvpilot_sim import tune
 from asvpilot_sim.scenario import (
     RunLog,
     ScenarioConfig,
@@ -31,6 +31,7 @@ from asvpilot_sim.scenario import (
     run_controller,
     write_outputs,
 )
+from asvpilot_sim.sweep import command as sweep
 
 EXIT_OK = 0
 EXIT_DIVERGED = 1
@@ -204,7 +205,8 @@ def _parser() -> argparse.ArgumentParser:
         metavar="START:DURATION",
         help="link down from START for DURATION seconds (repeatable)",
     )
-    sweep.add_parser(sub)  # asvpilot-sim sweep (sim/asvpilot_sim/sweep.py)
+    sweep.add_parser(sub)  # asvpilot-sim sweep (sim/asvpilot_sim/sweep/command.py)
+    tune.add_parser(sub)  # asvpilot-sim tune (sim/asvpilot_sim/tune.py)
     return p
 
 
@@ -561,6 +563,8 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_presets(args, console)
         if args.command == "sweep":
             return sweep.cmd_sweep(args, console)
+        if args.command == "tune":
+            return tune.cmd_tune(args, console)
     except ConfigError as exc:
         err.print(f"[red]error:[/red] {escape(str(exc))}", highlight=False)
         return EXIT_USAGE
