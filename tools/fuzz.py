@@ -135,7 +135,7 @@ def fuzz(n: int, seed: int = 1) -> dict[str, Any]:
         return True
 
     svc.transport.send = capture  # type: ignore[method-assign]
-    svc.core.armed = True
+    svc.core.vehicle.armed = True
     # The SITL vehicle with a capturing link.
     from asvpilot_sim.scenario import build_plant
     from asvpilot_sim.sitl.config import load_sitl_file
@@ -171,8 +171,9 @@ def fuzz(n: int, seed: int = 1) -> dict[str, Any]:
             # Keep the service able to command (the random identities and clocks look like a
             # spoofing attack, which rightly blocks tracking): the output path gets fuzzed too.
             core = svc.core
-            core.vehicle_hb, core.armed, core.mode = now, True, 0
-            core.conflict_t = core.state.conflict_t = -math.inf
+            v = core.vehicle
+            v.heartbeat_t, v.armed, v.mode = now, True, 0
+            core.conflict.t = core.state.conflict_t = -math.inf
             svc._tick(now, 0)
             t_sim += 0.02
             tau = vehicle.tau()
@@ -196,7 +197,7 @@ def fuzz(n: int, seed: int = 1) -> dict[str, Any]:
             "rx_packets": svc.codec.counters.rx_packets,
             "malformed": svc.codec.counters.rx_malformed,
             "rejected": sum(svc.snapshot().rejected.values()),
-            "handler_errors": svc.core.faults,
+            "handler_errors": svc.core.fault.count,
         },
         "sitl": {
             "rx_packets": vlink.codec.counters.rx_packets,

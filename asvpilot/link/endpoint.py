@@ -34,8 +34,8 @@ from collections.abc import Callable, Hashable
 from dataclasses import dataclass
 from typing import Any
 
+from asvpilot.link.base import OnData, Transport
 from asvpilot.link.codec import MavCodec
-from asvpilot.link.transport import OnData, Transport
 
 __all__ = ["REJECT_REASONS", "LinkEndpoint", "PeerFilter", "TokenBucket"]
 

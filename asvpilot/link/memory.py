@@ -14,7 +14,7 @@ import time
 from collections.abc import Callable
 from typing import Any, Protocol
 
-from asvpilot.link.transport import OnData, Transport
+from asvpilot.link.base import OnData, Transport
 
 __all__ = ["FaultModel", "MemoryTransport", "memory_link"]
 

@@ -15,7 +15,7 @@ import contextlib
 import os
 import termios
 
-from asvpilot.link.transport import LinkError, OnData, Transport
+from asvpilot.link.base import LinkError, OnData, Transport
 from asvpilot.link.url import LinkUrl
 
 __all__ = ["SerialTransport"]

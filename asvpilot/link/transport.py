@@ -23,16 +23,21 @@ import socket
 from collections.abc import Callable, Hashable
 from typing import Any
 
+from asvpilot.link.base import LinkError, OnData, Transport
+from asvpilot.link.serial import SerialTransport
 from asvpilot.link.url import LinkUrl
 
-__all__ = ["LinkError", "OnData", "Transport", "open_transport"]
+__all__ = [
+    "LinkError",
+    "OnData",
+    "TcpClientTransport",
+    "TcpServerTransport",
+    "Transport",
+    "UdpTransport",
+    "open_transport",
+]
 
-OnData = Callable[[bytes, Any], None]
 MAX_BUFFER_BYTES = 64 * 1024
-
-
-class LinkError(OSError):
-    """A link that cannot be opened (port in use, host unknown, ...)."""
 
 
 def _link_error(url: LinkUrl, action: str, exc: OSError) -> LinkError:
@@ -43,54 +48,6 @@ def _link_error(url: LinkUrl, action: str, exc: OSError) -> LinkError:
 
 def _family(host: str) -> int:
     return socket.AF_INET6 if ":" in host else socket.AF_INET
-
-
-class Transport:
-    """Base class: ``start()``, ``send(bytes) -> bool``, ``close()``, ``pin(source)``."""
-
-    datagram = False
-    """True when one read holds whole packets (UDP); False for a byte stream."""
-
-    def __init__(self, name: str, on_data: OnData, *, max_peers: int = 1) -> None:
-        self.name = name
-        self.on_data = on_data
-        self.max_peers = max_peers
-        self.peers: list[Any] = []
-        """Pinned destinations, most recent first (at most ``max_peers``)."""
-        self.tx_backpressure = 0
-        """Writes skipped because the peer did not read (stream transports)."""
-        self.on_lost: Callable[[str], None] | None = None
-        """Called once when the link is gone for good (a serial hang-up)."""
-
-    def __str__(self) -> str:
-        return self.name
-
-    async def start(self) -> None:
-        raise NotImplementedError
-
-    def send(self, data: bytes) -> bool:
-        raise NotImplementedError
-
-    async def close(self) -> None:
-        raise NotImplementedError
-
-    def pin(self, source: Hashable) -> None:
-        """Make ``source`` (an identified peer) a destination; the oldest pin is dropped."""
-        if self.peers and self.peers[0] == source:
-            return
-        if source in self.peers:
-            self.peers.remove(source)
-        self.peers.insert(0, source)
-        del self.peers[self.max_peers :]
-
-    def unpin(self, source: Hashable) -> None:
-        if source in self.peers:
-            self.peers.remove(source)
-
-    @property
-    def connected(self) -> bool:
-        """True when there is somebody to send to."""
-        return bool(self.peers)
 
 
 class _Datagram(asyncio.DatagramProtocol):
@@ -313,6 +270,4 @@ def open_transport(url: LinkUrl, on_data: OnData, *, max_peers: int = 1) -> Tran
         return TcpClientTransport(url, on_data)
     if url.kind == "tcpin":
         return TcpServerTransport(url, on_data, max_peers=max_peers)
-    from asvpilot.link.serial import SerialTransport
-
     return SerialTransport(url, on_data)

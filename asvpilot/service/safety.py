@@ -10,8 +10,9 @@
     READY / FAILSAFE --vehicle lost--> WAITING_FOR_VEHICLE
     any --signal, duration reached, fatal error--> STOPPED
 
-:func:`decide` is the whole policy: ``(state, inputs, limits) -> (state, reason)``, no clock,
-no I/O. In FAILSAFE the service sends neutral setpoints and the controller's learning is
+:func:`decide` is the whole policy: ``(state, inputs) -> Decision`` (the next state, its reason,
+and the actions: exit on no vehicle, fresh trajectory start, start-up commands), no clock, no
+I/O. In FAILSAFE the service sends neutral setpoints and the controller's learning is
 frozen; in READY it sends no setpoints at all (an RC override would take the operator's
 sticks away before tracking has started).
 """
@@ -20,12 +21,24 @@ from __future__ import annotations
 
 import contextlib
 import enum
-import time
+import math
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-__all__ = ["PolicyInputs", "SafetyMachine", "ServiceState", "Transition", "blocker", "decide"]
+__all__ = [
+    "EXIT_NO_VEHICLE",
+    "Decision",
+    "PolicyInputs",
+    "SafetyMachine",
+    "ServiceState",
+    "Transition",
+    "blocker",
+    "decide",
+]
+
+EXIT_NO_VEHICLE = 3
+"""Exit code when no vehicle was seen within ``safety.vehicle_timeout_s``."""
 
 
 class ServiceState(enum.Enum):
@@ -73,6 +86,33 @@ class PolicyInputs:
     disarm_latched: bool = False
     link_hint: str = ""
     """What to tell the operator while no heartbeat has arrived (link and sysid)."""
+    since_start_s: float = 0.0
+    vehicle_timeout_s: float = math.inf
+    """No heartbeat at all for this long after the start: give up (exit 3)."""
+    restart_on_resume: bool = True
+    """FAILSAFE -> TRACKING restarts the trajectory (READY -> TRACKING always does)."""
+    wants_mode: bool = False
+    """The configuration asks for MANUAL and the vehicle is not in it."""
+    wants_arm: bool = False
+    """The configuration asks to arm, the vehicle is disarmed and arming is allowed."""
+    vehicle_restarted: bool = False
+    """The vehicle rebooted and tracking has not run since."""
+
+
+@dataclass(frozen=True)
+class Decision:
+    """What :func:`decide` concluded: the next state, why, and what to do about it."""
+
+    state: ServiceState
+    reason: str
+    exit_code: int | None = None
+    """Stop the service with this exit code (None: go on)."""
+    fresh_start: bool = False
+    """Entering TRACKING with a fresh trajectory start (new clock, relative start)."""
+    set_mode: bool = False
+    """Send DO_SET_MODE MANUAL (the executor paces the retries)."""
+    arm: bool = False
+    """Send ARM (the executor paces the retries and keeps the one-attempt rule)."""
 
 
 def blocker(i: PolicyInputs) -> str:
@@ -98,8 +138,38 @@ def blocker(i: PolicyInputs) -> str:
     return ""
 
 
-def decide(state: ServiceState, i: PolicyInputs) -> tuple[ServiceState, str]:
-    """The next state and the reason for being in it (pure)."""
+def decide(state: ServiceState, i: PolicyInputs) -> Decision:
+    """The next state, the reason for being in it, and the actions it calls for (pure).
+
+    - WAITING with no heartbeat at all for ``vehicle_timeout_s`` since the start: exit 3.
+    - Entering TRACKING from READY is a fresh start; from FAILSAFE only with
+      ``restart_on_resume``.
+    - Start-up commands (MANUAL, ARM as configured) run in READY, and in FAILSAFE after a
+      reboot while the vehicle is present.
+    """
+    new, why = _next(state, i)
+    if state is ServiceState.STOPPED:
+        return Decision(new, why)
+    if (
+        state is ServiceState.WAITING_FOR_VEHICLE
+        and new is state
+        and i.heartbeat_age_s is None
+        and i.since_start_s > i.vehicle_timeout_s
+    ):
+        return Decision(new, why, exit_code=EXIT_NO_VEHICLE)
+    if new is ServiceState.TRACKING:
+        if state is ServiceState.TRACKING:
+            return Decision(new, why)
+        fresh = state is ServiceState.READY or i.restart_on_resume
+        return Decision(new, why, fresh_start=fresh)
+    present = i.heartbeat_age_s is not None and i.heartbeat_age_s <= i.heartbeat_timeout_s
+    startup = new is ServiceState.READY or (
+        new is ServiceState.FAILSAFE and i.vehicle_restarted and present
+    )
+    return Decision(new, why, set_mode=startup and i.wants_mode, arm=startup and i.wants_arm)
+
+
+def _next(state: ServiceState, i: PolicyInputs) -> tuple[ServiceState, str]:
     why = blocker(i)
     present = i.heartbeat_age_s is not None and i.heartbeat_age_s <= i.heartbeat_timeout_s
     if state is ServiceState.STOPPED:
@@ -154,16 +224,19 @@ class SafetyMachine:
     history_max: int = 1000
     history: deque[Transition] = field(default_factory=deque)
     transitions: int = 0
-    entered_at: float = field(default_factory=time.monotonic)
+    entered_at: float = 0.0
 
     def to(self, new: ServiceState, reason: str, now: float | None = None) -> bool:
-        """Change state (logging it); False (and no change) if already there."""
+        """Change state (logging it); False (and no change) if already there.
+
+        ``now`` stamps the transition (None: the time of the previous one; the machine never
+        reads a clock)."""
         if new == self.state:
             self.reason = reason or self.reason
             return False
         if new not in _ALLOWED[self.state]:
             raise ValueError(f"transition {self.state.value} -> {new.value} is not allowed")
-        t = time.monotonic() if now is None else now
+        t = self.entered_at if now is None else now
         old = self.state
         self.history.append(Transition(t, old, new, reason))
         while len(self.history) > self.history_max:

@@ -32,7 +32,7 @@ from collections import deque
 from collections.abc import Callable
 from typing import Literal
 
-__all__ = ["DeadlineScheduler", "LatencyStats"]
+__all__ = ["DeadlineGrid", "DeadlineScheduler", "LatencyStats", "PhaseEstimator"]
 
 Method = Literal["timerfd", "hybrid", "sleep"]
 
@@ -66,6 +66,30 @@ class LatencyStats:
     @property
     def p99(self) -> float:
         return self.percentile(99)
+
+
+class PhaseEstimator:
+    """Where in the control period new pose pairs arrive (the phase lock's input).
+
+    Keeps the last ``size`` arrival times; :meth:`target` is the tick phase (relative to an
+    anchor deadline) that lies ``margin`` after the 90th percentile of the arrival phases, so
+    that a tick nearly always finds a pose that has just arrived.
+    """
+
+    def __init__(self, size: int = 50) -> None:
+        self.arrivals: deque[float] = deque(maxlen=size)
+
+    def add(self, t: float) -> None:
+        self.arrivals.append(t)
+
+    def target(self, anchor: float, period: float, margin: float) -> float | None:
+        """Tick phase in [0, period) after ``anchor``; None until enough arrivals."""
+        if len(self.arrivals) < 10:
+            return None
+        ref = (self.arrivals[-1] - anchor) % period
+        d = sorted(((t - anchor - ref + period / 2) % period) - period / 2 for t in self.arrivals)
+        p90 = d[min(len(d) - 1, int(0.9 * len(d)))]
+        return (ref + p90 + margin) % period
 
 
 class _Timespec(ctypes.Structure):
@@ -109,6 +133,64 @@ def _ts(t: float) -> _Timespec:
     return _Timespec(int(sec), round((t - sec) * 1e9))
 
 
+class DeadlineGrid:
+    """The deadline grid ``t0 + k * period``: which deadline a wake-up serves, how many were
+    missed, and phase shifts. Pure: every method takes the time it needs.
+
+    The scheduler below drives it from the real clock; tests drive it in virtual time.
+    """
+
+    def __init__(self, period: float) -> None:
+        self.period = period
+        self.t0 = 0.0
+        self.k = 0
+        """Index of the deadline the next call serves."""
+        self.rephases = 0
+        self.pending_shift = 0.0
+
+    def start(self, now: float) -> None:
+        """The first deadline is one period after ``now``."""
+        self.t0 = now + self.period
+        self.k = 0
+
+    def deadline(self) -> float:
+        """The deadline the next call serves."""
+        return self.t0 + self.k * self.period
+
+    def serve_late(self, now: float) -> int:
+        """A wake-up at ``now``: skip the deadlines that passed without a call; their count."""
+        missed = max(0, int((now - self.deadline()) / self.period))
+        self.k += missed
+        return missed
+
+    def serve_expirations(self, expirations: int) -> int:
+        """A timerfd read of ``expirations`` (>= 1): the latest is served; the missed count."""
+        self.k += expirations - 1
+        return expirations - 1
+
+    def advance(self) -> None:
+        """The call for the current deadline is done."""
+        self.k += 1
+
+    def rephase(self, shift_s: float) -> None:
+        """Move the grid later by ``shift_s`` (modulo the period: never a double tick, one
+        interval grows by less than a period). Applied by :meth:`apply_shift`."""
+        shift = shift_s % self.period
+        if shift > 0.0:
+            self.pending_shift = shift
+
+    def apply_shift(self, now: float) -> bool:
+        """Apply a pending shift after a call (``k``: the next deadline); True if applied."""
+        shift, self.pending_shift = self.pending_shift, 0.0
+        if shift <= 0.0:
+            return False
+        self.t0 += shift
+        self.rephases += 1
+        while self.deadline() <= now:
+            self.k += 1
+        return True
+
+
 class DeadlineScheduler:
     """Calls ``tick(now, missed)`` at a fixed rate on the running loop.
 
@@ -138,17 +220,15 @@ class DeadlineScheduler:
         self.missed = 0
         self._task: asyncio.Task[None] | None = None
         self._fd: int | None = None
-        self._t0 = 0.0
-        self._k = 0
-        self.rephases = 0
-        self._pending_shift = 0.0
+        self.grid = DeadlineGrid(self.period)
 
-    def _deadline(self, k: int) -> float:
-        return self._t0 + k * self.period
+    @property
+    def rephases(self) -> int:
+        return self.grid.rephases
 
     def _fire(self, missed: int) -> None:
         now = time.monotonic()
-        self.lateness.record(now - self._deadline(self._k))
+        self.lateness.record(now - self.grid.deadline())
         self.ticks += 1
         self.missed += missed
         self.tick(now, missed)
@@ -160,13 +240,12 @@ class DeadlineScheduler:
         fd = lib.timerfd_create(_CLOCK_MONOTONIC, _TFD_NONBLOCK | _TFD_CLOEXEC)
         if fd < 0:
             raise OSError(ctypes.get_errno(), "timerfd_create failed")
-        self._t0 = time.monotonic() + self.period
-        spec = _Itimerspec(_ts(self.period), _ts(self._t0))
+        self.grid.start(time.monotonic())
+        spec = _Itimerspec(_ts(self.period), _ts(self.grid.deadline()))
         if lib.timerfd_settime(fd, _TFD_TIMER_ABSTIME, ctypes.byref(spec), None) != 0:
             os.close(fd)
             raise OSError(ctypes.get_errno(), "timerfd_settime failed")
         self._fd = fd
-        self._k = 0
         asyncio.get_running_loop().add_reader(fd, self._on_timerfd)
 
     def _on_timerfd(self) -> None:
@@ -178,18 +257,15 @@ class DeadlineScheduler:
         expirations = int.from_bytes(data, "little")
         if expirations <= 0:
             return
-        self._k += expirations - 1  # the deadline of this (latest) expiration
-        self._fire(expirations - 1)
-        self._k += 1
-        if self._pending_shift:
-            self._apply_shift()
+        self._fire(self.grid.serve_expirations(expirations))
+        self.grid.advance()
+        self._apply_shift()
 
     # ---------------------------------------------------------------- sleep / hybrid
     async def _run_sleep(self) -> None:
-        self._t0 = time.monotonic() + self.period
-        self._k = 0
+        self.grid.start(time.monotonic())
         while True:
-            deadline = self._deadline(self._k)
+            deadline = self.grid.deadline()
             now = time.monotonic()
             if self.method == "hybrid":
                 wait = deadline - now - self.spin_margin
@@ -201,43 +277,27 @@ class DeadlineScheduler:
                 wait = deadline - now
                 if wait > 0:
                     await asyncio.sleep(wait)
-            now = time.monotonic()
-            missed = max(0, int((now - deadline) / self.period))
-            self._k += missed
-            self._fire(missed)
-            self._k += 1
-            if self._pending_shift:
-                self._apply_shift()
+            self._fire(self.grid.serve_late(time.monotonic()))
+            self.grid.advance()
+            self._apply_shift()
 
     # ---------------------------------------------------------------- phase
     @property
     def anchor(self) -> float:
         """A deadline of the grid (the grid is ``anchor + k * period``)."""
-        return self._t0
+        return self.grid.t0
 
     def rephase(self, shift_s: float) -> None:
-        """Move the deadline grid later by ``shift_s`` (taken modulo the period, so never a
-        double tick: one interval grows by less than a period). Not a missed tick. Applied
+        """Move the deadline grid later by ``shift_s`` (:meth:`DeadlineGrid.rephase`); applied
         after the current tick returns (it may be called from inside the tick)."""
-        shift = shift_s % self.period
-        if shift > 0.0:
-            self._pending_shift = shift
+        self.grid.rephase(shift_s)
 
     def _apply_shift(self) -> None:
-        """Called with ``_k`` = the index of the next deadline."""
-        shift, self._pending_shift = self._pending_shift, 0.0
-        if shift <= 0.0:
-            return
-        self._t0 += shift
-        self.rephases += 1
-        if self._fd is None:
+        if not self.grid.apply_shift(time.monotonic()) or self._fd is None:
             return
         lib = _get_libc()
         assert lib is not None
-        now = time.monotonic()
-        while self._deadline(self._k) <= now:
-            self._k += 1
-        spec = _Itimerspec(_ts(self.period), _ts(self._deadline(self._k)))
+        spec = _Itimerspec(_ts(self.period), _ts(self.grid.deadline()))
         lib.timerfd_settime(self._fd, _TFD_TIMER_ABSTIME, ctypes.byref(spec), None)
 
     # ---------------------------------------------------------------- control

@@ -12,6 +12,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from asvpilot.runlog import SEGMENT_COLUMNS
 from asvpilot.service.safety import PolicyInputs, ServiceState, decide
+from asvpilot.service.vehicle_link import Latch
 
 from .virtual import Script, att, config, drive, heartbeat, lp, make
 
@@ -61,8 +62,8 @@ def test_exception_in_the_step_forces_failsafe_with_neutral_and_a_reason(where: 
 
     attr = {"controller": "controller", "encoder": "encoder", "trajectory": "trajectory"}[where]
     method = {"controller": "step", "encoder": "encode_normalised", "trajectory": "reference"}
-    saved = getattr(core, attr)
-    setattr(core, attr, _Raising(saved, method[where], boom))
+    saved = getattr(core.tracker, attr)
+    setattr(core.tracker, attr, _Raising(saved, method[where], boom))
     drive(run, script, 1.001, 1.1)
     assert core.safety.state is ServiceState.FAILSAFE
     assert "fault: RuntimeError: kaput" in core.safety.reason
@@ -71,7 +72,7 @@ def test_exception_in_the_step_forces_failsafe_with_neutral_and_a_reason(where: 
     after = _overrides(run, t_fs)
     assert after and all(_neutral(m) for _, m in after)  # neutral from the faulting tick on
     # held for fault_hold_s, then tracking again with a reset controller
-    setattr(core, attr, saved)
+    setattr(core.tracker, attr, saved)
     drive(run, script, 1.101, 1.1 + core.cfg.safety.fault_hold_s + 0.2)
     assert core.safety.state is ServiceState.TRACKING
 
@@ -91,13 +92,13 @@ def test_non_finite_controller_output_is_a_fault() -> None:
     script = Script()
     drive(run, script, 0.0, 1.0)
     core = run.core
-    real = core.controller.step
+    real = core.tracker.controller.step
 
     def nan_step(*a: Any) -> Any:
         rep = real(*a)
         return rep._replace(tau=(math.nan, 0.0, 0.0))
 
-    core.controller = _Raising(core.controller, "step", nan_step)
+    core.tracker.controller = _Raising(core.tracker.controller, "step", nan_step)
     drive(run, script, 1.001, 1.05)
     assert core.safety.state is ServiceState.FAILSAFE
     assert "non-finite controller output" in core.safety.reason
@@ -113,7 +114,7 @@ def test_learning_false_is_honoured_on_every_entry_to_tracking() -> None:
     drive(run, script, 3.0, 5.0)
     kinds = [tr[1:3] for tr in run.transitions()]
     assert kinds.count(("failsafe", "tracking")) == 1
-    assert run.core.controller.network.learning is False  # type: ignore[attr-defined]
+    assert run.core.tracker.controller.network.learning is False  # type: ignore[attr-defined]
     assert {row[W] for row in run.rows} == {0.0}  # W stayed at w0 = 0 in both segments
 
 
@@ -132,7 +133,7 @@ def test_on_state_clock_jump_is_a_gap_not_one_huge_step() -> None:
     t_before = run.rows[-1][0]
     script.ms_offset = 3 * 3600 * 1000
     drive(run, script, 3.001, 6.0)
-    assert run.core.gaps == 1
+    assert run.core.tracker.gaps == 1
     assert max(r[W] for r in run.rows) < 2 * w_before + 1.0
     ts = [r[0] for r in run.rows]
     assert all(0 < b - a < 0.1 for a, b in itertools.pairwise(ts))  # trajectory clock
@@ -149,8 +150,8 @@ def test_fixed_schedule_gap_skips_the_step_and_sends_neutral() -> None:
     # the loop stalled for 25 periods; the pose is fresh (it came just now)
     core.on_message(lp(1500), 1.5)
     core.on_message(att(1500), 1.5)
-    out = core.tick(1.5)
-    assert core.gaps == 1 and core.steps == steps
+    out = core.tick(1.5).messages
+    assert core.tracker.gaps == 1 and core.steps == steps
     assert [m.get_type() for m in out if m.get_type() == "RC_CHANNELS_OVERRIDE"]
     assert all(_neutral(m) for m in out if m.get_type() == "RC_CHANNELS_OVERRIDE")
 
@@ -220,7 +221,7 @@ def test_waiting_hint_and_ready_says_what_it_waits_for() -> None:
     drive(run, Script(silent=lambda t: True), 0.0, 2.5)
     assert "no HEARTBEAT from sysid 1 on udp:127.0.0.1:14550" in run.core.safety.reason
     assert "asvpilot-sim sitl" in run.core.safety.reason
-    assert run.core.stop_requested and run.core.exit_code == 3
+    assert run.stops and {code for _, code in run.stops} == {3}
     run = make()
     drive(run, Script(armed=False, mode=4), 0.0, 1.0)
     assert run.core.safety.state is ServiceState.READY
@@ -232,7 +233,7 @@ def test_finish_sends_neutral_and_disarms_only_when_configured() -> None:
     for disarm in (False, True):
         run = make(config(safety={"disarm_on_exit": disarm}))
         drive(run, Script(), 0.0, 1.0)
-        out = run.core.finish(1.0, "signal")
+        out = run.core.finish(1.0, "signal").messages
         types = [m.get_type() for m in out]
         assert "RC_CHANNELS_OVERRIDE" in types
         ovr = [m for m in out if m.get_type() == "RC_CHANNELS_OVERRIDE"]
@@ -264,7 +265,7 @@ def test_operator_disarm_latches_against_clock_jump_outage_and_reboot() -> None:
     script.armed = False
     script.next_hb = 2.0
     drive(run, script, 2.0, 4.0)
-    assert run.core.disarm_latch == "latched"
+    assert run.core.vehicle.latch is Latch.LATCHED
     assert "service will not re-arm" in run.core.safety.reason
     # (a) one packet with the vehicle's ids and time_boot_ms 0 (a "reboot")
     run.core.on_message(lp(0), 4.0)
@@ -294,7 +295,7 @@ def test_reboot_without_operator_disarm_re_arms() -> None:
     drive(run, script, 2.0, 6.0)
     assert run.core.state.counters.reboots == 1
     assert run.arms(3.5)  # ARM again after the reboot
-    assert run.core.disarm_latch == ""
+    assert run.core.vehicle.latch is Latch.NONE
 
 
 def test_a_second_clock_on_the_pose_streams_is_a_failsafe_within_one_stale_timeout() -> None:
@@ -341,7 +342,7 @@ def test_acks_count_only_when_addressed_to_us_for_commands_we_sent() -> None:
         core.on_message(ack(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, result % 256, 0, 0, 255, 1), 0)
     assert core.rejected["ack addressed to another system"] == 1
     assert core.rejected["ack for a command we did not send"] == 10_001
-    core._command(0.0, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 32, 2e4)
+    core.commands.send(0.0, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 32, 2e4)
     for result in range(10_000):
         core.on_message(ack(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, result % 256, 0, 0, 255, 1), 0)
     assert len(core.rejected) <= 2 + 11
@@ -400,15 +401,54 @@ def test_policy_is_a_pure_function_of_its_inputs() -> None:
     )
     import dataclasses as dc
 
-    assert decide(R, ok) == (T, "vehicle armed and ready")
-    assert decide(T, ok) == (T, "")
-    assert decide(T, dc.replace(ok, pose_age_s=0.6)) == (F, "pose stale (0.60 s)")
-    assert decide(T, dc.replace(ok, fault="fault: x")) == (F, "fault: x")
-    assert decide(F, ok) == (T, "cause cleared")
-    assert decide(F, dc.replace(ok, heartbeat_age_s=31.0))[0] is W
-    assert decide(R, dc.replace(ok, armed=False)) == (R, "waiting: vehicle disarmed")
-    assert decide(W, dc.replace(ok, heartbeat_age_s=None, link_hint="hint"))[1].endswith("hint")
-    assert decide(W, ok)[0] is R
+    def d(state: ServiceState, i: PolicyInputs) -> tuple[ServiceState, str]:
+        out = decide(state, i)
+        return out.state, out.reason
+
+    assert d(R, ok) == (T, "vehicle armed and ready")
+    assert d(T, ok) == (T, "")
+    assert d(T, dc.replace(ok, pose_age_s=0.6)) == (F, "pose stale (0.60 s)")
+    assert d(T, dc.replace(ok, fault="fault: x")) == (F, "fault: x")
+    assert d(F, ok) == (T, "cause cleared")
+    assert d(F, dc.replace(ok, heartbeat_age_s=31.0))[0] is W
+    assert d(R, dc.replace(ok, armed=False)) == (R, "waiting: vehicle disarmed")
+    assert d(W, dc.replace(ok, heartbeat_age_s=None, link_hint="hint"))[1].endswith("hint")
+    assert d(W, ok)[0] is R
+
+
+def test_the_policy_decides_exit_fresh_start_and_start_up_commands() -> None:
+    """The rules that used to live outside ``decide``: exit 3 on no vehicle, the fresh-start
+    rule, and when the start-up commands run."""
+    import dataclasses as dc
+
+    _, F, R, W = (
+        ServiceState.TRACKING,
+        ServiceState.FAILSAFE,
+        ServiceState.READY,
+        ServiceState.WAITING_FOR_VEHICLE,
+    )
+    none = PolicyInputs(
+        heartbeat_age_s=None,
+        heartbeat_timeout_s=3.0,
+        pose_complete=False,
+        pose_age_s=math.inf,
+        stale_timeout_s=0.5,
+        armed=False,
+        vehicle_timeout_s=30.0,
+    )
+    assert decide(W, dc.replace(none, since_start_s=29.9)).exit_code is None
+    assert decide(W, dc.replace(none, since_start_s=30.1)).exit_code == 3
+    ok = dc.replace(none, heartbeat_age_s=0.1, pose_complete=True, pose_age_s=0.01, armed=True)
+    assert decide(R, ok).fresh_start
+    assert decide(F, ok).fresh_start
+    assert not decide(F, dc.replace(ok, restart_on_resume=False)).fresh_start
+    disarmed = dc.replace(ok, armed=False, wants_arm=True, wants_mode=True)
+    assert decide(R, disarmed).arm and decide(R, disarmed).set_mode
+    assert not decide(F, disarmed).arm  # a failsafe does not re-run them ...
+    assert decide(F, dc.replace(disarmed, vehicle_restarted=True)).arm  # ... a reboot does
+    gone = dc.replace(disarmed, vehicle_restarted=True, heartbeat_age_s=5.0)
+    assert not decide(F, gone).arm  # not while the vehicle is away
+    assert not decide(R, dc.replace(disarmed, wants_arm=False)).arm
 
 
 @pytest.mark.parametrize("phase_ms", [0.0, 3.0, 7.5, 12.0, 19.5])
@@ -419,7 +459,7 @@ def test_phase_lock_puts_ticks_just_after_the_pose_arrivals_whatever_the_start_p
     the estimator's tick phase makes the pose used at a tick 0.5-1.5 ms old (p90)."""
     import random
 
-    from asvpilot.service.core import PhaseEstimator
+    from asvpilot.service.scheduler import PhaseEstimator
 
     rng = random.Random(int(phase_ms * 10))
     period, margin, anchor = 0.02, 0.0005, 1000.0
@@ -437,34 +477,6 @@ def test_phase_lock_puts_ticks_just_after_the_pose_arrivals_whatever_the_start_p
     ages.sort()
     assert ages[int(0.9 * len(ages)) - 1] <= margin + 0.001 + 1e-6
     assert min(ages) >= 0.0
-
-
-def test_scheduler_rephase_moves_the_grid_without_a_double_tick() -> None:
-    import asyncio
-    import time
-
-    from asvpilot.service.scheduler import DeadlineScheduler
-
-    calls: list[float] = []
-
-    async def main() -> DeadlineScheduler:
-        s = DeadlineScheduler(50.0, lambda now, missed: calls.append(now))
-        s.start()
-        await asyncio.sleep(0.2)
-        s.rephase(0.007)
-        await asyncio.sleep(0.3)
-        await s.stop()
-        return s
-
-    s = asyncio.run(main())
-    assert s.rephases == 1 and s.missed == 0
-    # no extra tick: at most one per deadline of the (shifted) grid over the 0.5 s
-    assert len(calls) + s.missed <= round(0.5 / 0.02) + 1
-    t0 = s.anchor
-    late = sorted(((now - t0) / 0.02) % 1.0 for now in calls[-8:])
-    assert late[len(late) // 2] < 0.25  # the median tick is on the shifted grid
-    assert s.lateness.percentile(50) >= -1e-3  # lateness measured against the new grid
-    assert time.monotonic() > 0
 
 
 def test_a_lone_straggler_from_a_loaded_link_is_dropped_not_a_conflict() -> None:
@@ -507,10 +519,11 @@ def test_with_an_allocation_the_controller_sees_the_delivered_tau() -> None:
     script = Script(pose=(-5.0, -7.0, 0.8))  # far from the circle: large, mixed commands
     drive(run, script, 0.0, 3.0)
     assert run.core.safety.state is ServiceState.TRACKING
-    rep, u = run.core.last_report, run.core.last_tau_norm
+    rep, u = run.core.tracker.last_report, run.core.tracker.last_tau_norm
     assert rep is not None
-    assert rep.tau == pytest.approx(run.core.encoder.delivered(u), abs=1e-6)
+    assert rep.tau == pytest.approx(run.core.tracker.encoder.delivered(u), abs=1e-6)
     assert any(rep.saturated)
     box = make(config(safety={"arm": True, "set_manual": True}))
     drive(box, Script(pose=(-5.0, -7.0, 0.8)), 0.0, 3.0)
-    assert box.core.delivered_limits is None and run.core.delivered_limits is not None
+    assert box.core.tracker.delivered_limits is None
+    assert run.core.tracker.delivered_limits is not None

@@ -16,6 +16,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from asvpilot.link.codec import MavCodec
 from asvpilot.link.endpoint import REJECT_REASONS, LinkEndpoint, PeerFilter
 from asvpilot.link.memory import MemoryTransport, memory_link
+from asvpilot.link.serial import SerialTransport
 from asvpilot.link.transport import TcpServerTransport, open_transport
 from asvpilot.link.url import parse_link_url
 
@@ -109,9 +110,28 @@ def test_every_rejection_key_comes_from_a_bounded_set() -> None:
     assert sum(ep.counters.rejected.values()) == 255 * 64 and got == []
 
 
+async def _until(pred: Any, timeout: float = 10.0) -> None:
+    """Yield to the loop until ``pred()`` holds (a bounded wait, not a timing assertion)."""
+    end = time.monotonic() + timeout
+    while not pred():
+        assert time.monotonic() < end, "timed out"
+        await asyncio.sleep(0.005)
+
+
+def _drain(s: socket.socket) -> int:
+    n = 0
+    while True:
+        try:
+            s.recv(2048)
+            n += 1
+        except BlockingIOError:
+            return n
+
+
 def test_udp_strangers_never_become_destinations() -> None:
     """Nine strangers write first (garbage and foreign packets); the vehicle writes; every
-    setpoint goes to the vehicle and only to it."""
+    setpoint goes to the vehicle and only to it (plumbing on real sockets; waits are on
+    conditions, not on time)."""
 
     async def main() -> tuple[int, list[int]]:
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
@@ -131,34 +151,30 @@ def test_udp_strangers_never_become_destinations() -> None:
             s.setblocking(False)
             s.sendto(b"\x00garbage" if i % 2 else foreign.pack(_hb()), ("127.0.0.1", port))
             strangers.append(s)
+        c = ep.counters
+        await _until(lambda: c.rejected.get("foreign sysid/compid", 0) == 5)
         veh = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         veh.setblocking(False)
-        await asyncio.sleep(0.05)
         veh.sendto(MavCodec(sysid=1, compid=1).pack(_hb()), ("127.0.0.1", port))
-        await asyncio.sleep(0.05)
+        await _until(lambda: ep.peer is not None)
+        bytes_before = c.rx_bytes
         for s in strangers[:4]:  # strangers keep writing after the vehicle was pinned
             s.sendto(b"\x00more", ("127.0.0.1", port))
-        await asyncio.sleep(0.02)
+        await _until(lambda: c.rx_bytes == bytes_before + 4 * 5)
         for _ in range(50):
             ep.send(mavlink.MAVLink_rc_channels_override_message(1, 1, *([1500] * 8)))
-        await asyncio.sleep(0.1)
         got_vehicle = 0
-        with_data = []
-        while True:
-            try:
-                veh.recv(2048)
-                got_vehicle += 1
-            except BlockingIOError:
-                break
+
+        def arrived() -> bool:
+            nonlocal got_vehicle
+            got_vehicle += _drain(veh)
+            return got_vehicle >= 50
+
+        await _until(arrived)
+        await asyncio.sleep(0.05)  # let anything misdirected arrive too
+        got_vehicle += _drain(veh)
+        with_data = [_drain(s) for s in strangers]
         for s in strangers:
-            n = 0
-            while True:
-                try:
-                    s.recv(2048)
-                    n += 1
-                except BlockingIOError:
-                    break
-            with_data.append(n)
             s.close()
         veh.close()
         await ep.close()
@@ -173,26 +189,36 @@ def test_serial_hang_up_is_reported_once_and_the_reader_stops() -> None:
     master, slave = os.openpty()
     name = os.ttyname(slave)
 
-    async def main() -> tuple[list[str], int]:
+    async def main() -> tuple[list[str], int, int]:
         lost: list[str] = []
         got: list[bytes] = []
         tr = open_transport(parse_link_url(f"{name}:57600"), lambda d, s: got.append(d))
         tr.on_lost = lost.append
         await tr.start()
+        assert isinstance(tr, SerialTransport)
+        calls = [0]
+        readable = tr._readable
+
+        def counted() -> None:
+            calls[0] += 1
+            readable()
+
+        asyncio.get_running_loop().remove_reader(tr._fd)  # type: ignore[arg-type]
+        asyncio.get_running_loop().add_reader(tr._fd, counted)  # type: ignore[arg-type]
         os.write(master, b"hello")
-        await asyncio.sleep(0.05)
+        await _until(lambda: got == [b"hello"])
         os.close(master)  # the device goes away
         os.close(slave)
-        t0 = time.process_time()
-        await asyncio.sleep(0.3)
-        cpu = time.process_time() - t0
+        await _until(lambda: bool(lost))
+        after = calls[0]
+        for _ in range(200):  # many loop iterations: a dead fd still watched would fire each
+            await asyncio.sleep(0)
         await tr.close()
-        assert got == [b"hello"]
-        assert cpu < 0.1  # no busy loop on a dead descriptor
-        return lost, len(lost)
+        return lost, calls[0] - after, len(lost)
 
-    lost, n = asyncio.run(main())
+    lost, extra_reads, n = asyncio.run(main())
     assert n == 1 and ("read failed" in lost[0] or "end of file" in lost[0])
+    assert extra_reads == 0  # the reader was removed: no busy loop on a dead descriptor
 
 
 def test_tcp_server_drops_for_a_client_that_never_reads() -> None:

@@ -44,9 +44,10 @@ def test_failsafes_and_sigterm(tmp_path: Path) -> None:
         t_stop = time.monotonic()
         veh.send_state = False
         assert _wait_for(lambda: any(neutral(m) for _, m in veh.overrides(t_stop)), 2.0)
+        # (the timing itself is a virtual-time test: tests/service/test_core.py::
+        # test_tracking_then_stale_pose_failsafe_exactly_one_tick_after_timeout)
         t_neutral = min(t for t, m in veh.overrides(t_stop) if neutral(m))
         latency = t_neutral - t_stop
-        assert latency < 0.3 + 0.1
         time.sleep(0.5)
         assert all(neutral(m) for _, m in veh.overrides(t_neutral))  # stays neutral
 

@@ -106,9 +106,9 @@ def test_disk_full_disables_the_logs_with_one_warning_and_control_goes_on() -> N
     logs: list[str] = []
     loop = Loop(log=logs.append)
     svc = loop.svc
-    svc.csv = CsvLog(Path("/dev/full"), flush_s=0.0, columns=SEGMENT_COLUMNS)
-    svc.csv.on_error = svc._warn_once
-    svc.tlog = TlogWriter(Path("/dev/full"), on_error=svc._warn_once)
+    svc.outputs.csv = CsvLog(Path("/dev/full"), flush_s=0.0, columns=SEGMENT_COLUMNS)
+    svc.outputs.csv.on_error = svc._warn_once
+    svc.outputs.tlog = TlogWriter(Path("/dev/full"), on_error=svc._warn_once)
     loop.run(4.0)
     assert len(loop.overrides()) >= 190  # 50/s, not 0/s
     assert svc.core.safety.state is ServiceState.TRACKING
@@ -132,7 +132,7 @@ def test_an_unwritable_run_dir_is_a_warning_not_a_traceback(tmp_path: Path) -> N
 def test_tlog_holds_only_accepted_and_sent_traffic(tmp_path: Path) -> None:
     loop = Loop()
     svc = loop.svc
-    svc.tlog = TlogWriter(tmp_path / "t.tlog")
+    svc.outputs.tlog = TlogWriter(tmp_path / "t.tlog")
     stranger = MavCodec(sysid=42, compid=1)
     r = random.Random(1)
     loop.run(0.5)
@@ -246,7 +246,7 @@ def test_a_tick_whose_pose_is_late_waits_for_it_and_steps_on_arrival() -> None:
             veh.send(loop.vehicle_codec.pack(m))
         await asyncio.sleep(0.001)
         n2 = len(loop.overrides())
-        return int(deferred), n1 - n0, n2 - n1, svc.core.pose_age.samples[-1]
+        return int(deferred), n1 - n0, n2 - n1, svc.core.tracker.pose_age.samples[-1]
 
     deferred, before, after, age = asyncio.run(main())
     assert deferred == 1 and before == 0  # nothing sent while waiting

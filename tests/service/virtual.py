@@ -10,7 +10,7 @@ from typing import Any
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from asvpilot.service.config import ServiceConfig
-from asvpilot.service.core import BridgeCore
+from asvpilot.service.core import BridgeCore, CoreOutput
 
 ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED | mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
 
@@ -84,6 +84,14 @@ class Run:
     logs: list[str] = field(default_factory=list)
     rows: list[tuple[float, ...]] = field(default_factory=list)
 
+    stops: list[tuple[float, int]] = field(default_factory=list)
+
+    def note(self, t: float, res: CoreOutput) -> None:
+        """Record what one core call produced."""
+        self.sent += [(t, m) for m in res.messages]
+        if res.stop is not None:
+            self.stops.append((t, res.stop))
+
     def of(self, mtype: str, since: float = -1.0) -> list[tuple[float, Any]]:
         return [(t, m) for t, m in self.sent if m.get_type() == mtype and t >= since]
 
@@ -101,7 +109,7 @@ class Run:
 def make(cfg: ServiceConfig | None = None) -> Run:
     run = Run(core=BridgeCore(cfg or config(), log=lambda s: None, started=0.0))
     run.core.log = run.logs.append
-    run.core.on_row = run.rows.append
+    run.core.tracker.on_row = run.rows.append
     return run
 
 
@@ -116,16 +124,15 @@ def drive(
 ) -> None:
     """Advance virtual time from t0 to t1: vehicle messages first, then the due ticks."""
     core = run.core
-    period = core.period if core.cfg.control.schedule == "fixed" else 0.05
+    period = core.period if not core.tracker.clock.on_state else 0.05
     n = round((t1 - t0) / step)
     next_tick = t0
     for k in range(n + 1):
         t = t0 + k * step
         msgs = script.due(t) + (extra(t) if extra else [])
         for m in msgs:
-            for out in core.on_message(m, t):
-                run.sent.append((t, out))
+            res = core.on_message(m, t)
+            run.note(t, res)
         if t + 1e-9 >= next_tick:
             next_tick += period
-            for out in core.tick(t):
-                run.sent.append((t, out))
+            run.note(t, core.tick(t))

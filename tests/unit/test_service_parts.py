@@ -4,6 +4,7 @@ and the deadline scheduler's accounting."""
 from __future__ import annotations
 
 import asyncio
+import itertools
 import json
 import math
 from pathlib import Path
@@ -16,7 +17,7 @@ from asvpilot.link.codec import MavCodec
 from asvpilot.service.config import EncoderConfig, ServiceConfig, load_service_config
 from asvpilot.service.encoder import Encoder
 from asvpilot.service.safety import SafetyMachine, ServiceState
-from asvpilot.service.scheduler import DeadlineScheduler, LatencyStats
+from asvpilot.service.scheduler import DeadlineGrid, DeadlineScheduler, LatencyStats
 from asvpilot.service.vehicle_state import VehicleState
 
 from ..conftest import ROOT
@@ -149,36 +150,87 @@ def test_latency_stats() -> None:
     assert s.p50 == pytest.approx(0.95, abs=0.002) and s.max == 0.999
 
 
-@pytest.mark.parametrize("method", ["timerfd", "hybrid", "sleep"])
-def test_scheduler_counts_missed_ticks_and_keeps_its_grid(method: str) -> None:
-    """A callback that blocks for 3.5 periods makes the scheduler skip (and count) the
-    deadlines it could not meet, then continue on the original deadline grid."""
-    import time
+def _serve(grid: DeadlineGrid, wakes: list[float], work: dict[int, float]) -> list[tuple]:
+    """Drive the grid like the sleep scheduler: wake at the next deadline (or when the
+    previous call returned, if later); ``work[i]`` is how long call i takes [s]."""
+    out = []
+    busy_until = -math.inf
+    for i in range(len(wakes)):
+        now = max(grid.deadline() + wakes[i], busy_until)
+        missed = grid.serve_late(now)
+        out.append((grid.k, missed, now - grid.deadline()))
+        busy_until = now + work.get(i, 0.0)
+        grid.advance()
+    return out
 
+
+def test_deadline_grid_counts_missed_ticks_and_keeps_its_grid() -> None:
+    """A call that blocks for 3.5 periods: the next call serves the latest deadline that has
+    passed and reports the two it skipped; then the grid goes on with no drift (virtual time)."""
     period = 0.02
+    g = DeadlineGrid(period)
+    g.start(100.0)
+    assert g.deadline() == pytest.approx(100.02)
+    calls = _serve(g, [1e-4] * 12, {4: 3.5 * period})
+    ks = [k for k, _, _ in calls]
+    missed = [m for _, m, _ in calls]
+    assert missed == [0] * 5 + [2] + [0] * 6
+    assert ks == [0, 1, 2, 3, 4, 7, 8, 9, 10, 11, 12, 13]  # deadlines 5 and 6 were skipped
+    late = [x for _, _, x in calls]
+    assert late[5] == pytest.approx(0.5 * period + 1e-4)  # deadline 7, half a period late
+    assert all(x == pytest.approx(1e-4) for i, x in enumerate(late) if i != 5)
+
+
+def test_deadline_grid_timerfd_expirations_serve_the_latest() -> None:
+    g = DeadlineGrid(0.01)
+    g.start(0.0)
+    assert g.serve_expirations(1) == 0 and g.k == 0
+    g.advance()
+    assert g.serve_expirations(4) == 3 and g.k == 4  # three deadlines passed unserved
+    g.advance()
+    assert g.deadline() == pytest.approx(0.06)
+
+
+def test_rephase_moves_the_grid_later_without_a_double_tick() -> None:
+    period = 0.02
+    g = DeadlineGrid(period)
+    g.start(0.0)
+    served = []
+    for i in range(30):
+        now = g.deadline()
+        g.serve_late(now)
+        served.append(now)
+        g.advance()
+        if i == 9:
+            g.rephase(0.007 + 3 * period)  # taken modulo the period
+            assert g.apply_shift(now)
+    gaps = [b - a for a, b in itertools.pairwise(served)]
+    assert min(gaps) >= period - 1e-12  # never two ticks in one period
+    assert gaps[9] == pytest.approx(period + 0.007)  # one interval grew by the shift
+    assert g.rephases == 1 and not g.apply_shift(served[-1])  # applied once
+    assert all(((t - 0.007) / period) % 1.0 == pytest.approx(0.0, abs=1e-6) for t in served[10:])
+
+
+@pytest.mark.parametrize("method", ["timerfd", "hybrid", "sleep"])
+def test_scheduler_ticks_and_stops_on_a_real_loop(method: str) -> None:
+    """Plumbing only (the grid's logic is tested in virtual time above): each method calls
+    the tick, accounts every call, and stops cleanly."""
     calls: list[tuple[float, int]] = []
 
-    def tick(now: float, missed: int) -> None:
-        calls.append((now, missed))
-        if len(calls) == 5:
-            time.sleep(3.5 * period)
-
     async def main() -> DeadlineScheduler:
-        s = DeadlineScheduler(1 / period, tick, method=method)  # type: ignore[arg-type]
+        s = DeadlineScheduler(100.0, lambda now, missed: calls.append((now, missed)), method=method)  # type: ignore[arg-type]
         s.start()
-        await asyncio.sleep(0.4)
+        while len(calls) < 5:
+            await asyncio.sleep(0.01)
         await s.stop()
         return s
 
-    s = asyncio.run(main())
-    # 70 ms of stall covers deadlines k+1..k+3: the late call serves k+3, k+1 and k+2 are missed
-    assert s.missed == sum(m for _, m in calls)
-    assert 2 <= calls[5][1] <= 3  # the tick after the stall reports the skipped deadlines
-    assert all(m == 0 for _, m in calls[6:])
-    t0 = s._t0
-    for now, _ in calls[6:]:  # still on the grid t0 + k period (no drift after the stall)
-        phase = ((now - t0) / period) % 1.0
-        assert phase < 0.5
+    s = asyncio.run(asyncio.wait_for(main(), 30))
+    n = len(calls)
+    assert s.ticks == n and s.lateness.count == n and s.missed == sum(m for _, m in calls)
+    assert all(b[0] > a[0] for a, b in itertools.pairwise(calls))
+    asyncio.run(asyncio.sleep(0.05))
+    assert len(calls) == n  # stopped: no tick after stop()
 
 
 @pytest.mark.parametrize("start", ["absolute", "relative"])
@@ -197,8 +249,8 @@ def test_trajectory_start_absolute_or_relative(start: str) -> None:
     svc.state.on_attitude(_att(10, yaw=1.0, r=0.0), 0.0)
     svc.safety.to(ServiceState.READY, "test", now=0.0)
     svc._start_tracking(0.0, "test", fresh=True)
-    ref = svc.trajectory.reference(0.0)
-    base_ref = svc.base_trajectory.reference(0.0)
+    ref = svc.tracker.trajectory.reference(0.0)
+    base_ref = svc.tracker.base_trajectory.reference(0.0)
     if start == "relative":
         assert (ref.x_d, ref.y_d, ref.psi_d) == pytest.approx((3.0, -4.0, 1.0))
         # the shape is kept: same speed and turn rate

@@ -1,0 +1,181 @@
+"""What the service reports: the dashboard / status-line snapshot and the run summary
+(metrics.json's ``service`` block). Pure reads of the shell's and the core's state."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+from asvpilot.service.vehicle_link import Latch
+
+if TYPE_CHECKING:
+    from asvpilot.service.runner import Service
+
+__all__ = ["Snapshot", "rejected", "snapshot", "status_line", "summary"]
+
+Vec3 = tuple[float, float, float]
+
+
+@dataclass
+class Snapshot:
+    """Everything the dashboard and the status line show, copied once per refresh."""
+
+    state: str
+    reason: str
+    link: str
+    rates: dict[str, float]
+    ages: dict[str, float]
+    rx_packets: int
+    rx_malformed: int
+    rx_lost: int
+    rejected: dict[str, int]
+    armed: bool
+    mode: int | None
+    eta: Vec3 | None
+    ref: Vec3 | None
+    err: Vec3 | None
+    tau_cmd: Vec3
+    tau_norm: Vec3
+    tau_sat: tuple[bool, bool, bool]
+    w_norm: float
+    loop_hz: float
+    late_p50_ms: float
+    late_p99_ms: float
+    missed: int
+    latency_p50_ms: float
+    latency_p99_ms: float
+    tracking_s: float
+    steps: int
+    segment: int = 0
+    pose_age_p90_ms: float = math.nan
+    disarm_latched: bool = False
+
+
+def snapshot(svc: Service, now: float) -> Snapshot:
+    """What the dashboard and the status line show at ``now``."""
+    core = svc.core
+    tr = core.tracker
+    rep = tr.last_report
+    ref = tr.last_ref
+    eta = core.state.eta_nu()[0] if core.state.complete else None
+    sched = svc.scheduler
+    c = svc.codec.counters
+    return Snapshot(
+        state=core.safety.state.value,
+        reason=core.safety.reason,
+        link=str(svc.url),
+        rates={
+            m: core.streams.rates.rate(m, now)
+            for m in ("LOCAL_POSITION_NED", "ATTITUDE", "HEARTBEAT")
+        },
+        ages={
+            m: now - t
+            for m, t in core.streams.rates.last_seen.items()
+            if m in ("LOCAL_POSITION_NED", "ATTITUDE", "HEARTBEAT")
+        },
+        rx_packets=c.rx_packets,
+        rx_malformed=c.rx_malformed,
+        rx_lost=c.rx_lost,
+        rejected=svc.rejected(),
+        armed=core.vehicle.armed,
+        mode=core.vehicle.mode,
+        eta=eta,
+        ref=(ref.x_d, ref.y_d, ref.psi_d) if ref is not None else None,
+        err=rep.e_eta if rep is not None else None,
+        tau_cmd=rep.tau_cmd if rep is not None else (0.0, 0.0, 0.0),
+        tau_norm=tr.last_tau_norm,
+        tau_sat=rep.saturated if rep is not None else (False, False, False),
+        w_norm=rep.w_norm if rep is not None else 0.0,
+        loop_hz=(sched.ticks / max(1e-9, now - svc.started)) if sched else 0.0,
+        late_p50_ms=sched.lateness.p50 * 1e3 if sched else math.nan,
+        late_p99_ms=sched.lateness.p99 * 1e3 if sched else math.nan,
+        missed=sched.missed if sched else 0,
+        latency_p50_ms=svc.latency.p50 * 1e3,
+        latency_p99_ms=svc.latency.p99 * 1e3,
+        tracking_s=tr.tracking_time,
+        steps=tr.steps,
+        segment=tr.segments.number,
+        pose_age_p90_ms=tr.pose_age.percentile(90) * 1e3,
+        disarm_latched=core.vehicle.latch is not Latch.NONE,
+    )
+
+
+def rejected(svc: Service) -> dict[str, int]:
+    """All rejection counters (each from a bounded set of keys)."""
+    out = dict(svc.codec.counters.rejected)
+    for src in (svc.core.rejected, svc.core.state.counters.rejected):
+        for k, v in src.items():
+            out[k] = out.get(k, 0) + v
+    return out
+
+
+def status_line(s: Snapshot) -> str:
+    """The plain status line (no terminal: every ``log.status_interval_s``)."""
+    eta = "-" if s.eta is None else f"({s.eta[0]:.2f}, {s.eta[1]:.2f}, {s.eta[2]:.2f})"
+    err = "-" if s.err is None else f"({s.err[0]:.3f}, {s.err[1]:.3f}, {s.err[2]:.3f})"
+    rej = sum(s.rejected.values())
+    return (
+        f"asvpilot {s.state} ({s.reason}) pose={eta} err={err} "
+        f"u=({s.tau_norm[0]:.2f}, {s.tau_norm[1]:.2f}, {s.tau_norm[2]:.2f}) "
+        f"|W|={s.w_norm:.2f} lpn={s.rates['LOCAL_POSITION_NED']:.0f}Hz "
+        f"att={s.rates['ATTITUDE']:.0f}Hz rx={s.rx_packets} bad={s.rx_malformed} "
+        f"lost={s.rx_lost} rej={rej} late p50/p99={s.late_p50_ms:.2f}/"
+        f"{s.late_p99_ms:.2f} ms missed={s.missed}"
+    )
+
+
+def summary(svc: Service, cpu_s: float) -> dict[str, Any]:
+    """Metrics per tracking segment and of the last one (offline keys at the top level),
+    and the service's counters."""
+    out = svc.core.metrics()
+    sched = svc.scheduler
+    tr = svc.core.tracker
+    pa = tr.pose_age
+    out["service"] = {
+        "steps": tr.steps,
+        "segments": tr.segments.number,
+        "controller_gaps": tr.gaps,
+        "faults": svc.core.fault.count,
+        "rx_packets": svc.codec.counters.rx_packets,
+        "rx_malformed": svc.codec.counters.rx_malformed,
+        "rx_lost": svc.codec.counters.rx_lost,
+        "tx_dropped": svc.codec.counters.tx_dropped,
+        "rejected": svc.rejected(),
+        "repins": svc.endpoint.repins,
+        "parse_overloads": svc.endpoint.overloads,
+        "disarm_latched": svc.core.vehicle.latch is not Latch.NONE,
+        "transitions": [
+            {
+                "t": round(tr.t - svc.started, 4),
+                "t_monotonic": tr.t,
+                "from": tr.old.value,
+                "to": tr.new.value,
+                "reason": tr.reason,
+            }
+            for tr in svc.core.safety.history
+        ],
+        "lateness_ms": None
+        if sched is None
+        else {
+            "p50": sched.lateness.p50 * 1e3,
+            "p99": sched.lateness.p99 * 1e3,
+            "max": sched.lateness.max * 1e3,
+            "missed": sched.missed,
+            "ticks": sched.ticks,
+            "rephases": sched.rephases,
+        },
+        "state_to_setpoint_ms": {
+            "p50": svc.latency.p50 * 1e3,
+            "p90": svc.latency.percentile(90) * 1e3,
+            "p99": svc.latency.p99 * 1e3,
+        },
+        "pose_age_ms": {
+            "p50": pa.p50 * 1e3,
+            "p90": pa.percentile(90) * 1e3,
+            "p99": pa.p99 * 1e3,
+        },
+        "logging": svc.outputs.status(),
+        "cpu_s": cpu_s,
+    }
+    return out
