@@ -17,6 +17,7 @@ from rich.console import Console
 from rich.markup import escape
 
 from asvpilot.config import ConfigError
+from asvpilot.control.factory import format_resolved
 from asvpilot.link.codec import SigningKeyError
 from asvpilot.link.url import LinkUrlError, parse_link_url
 
@@ -241,6 +242,8 @@ def main(argv: list[str] | None = None) -> int:
         from asvpilot.service.config import load_service_config
 
         cfg = _apply(load_service_config(args.config), args)
+        ctl = cfg.control.controller
+        print(f"controller {ctl.name!r} (every key: value, source):\n{format_resolved(ctl)}")
         console = Console(log_path=False)
         dashboard = console.is_terminal and not args.no_dashboard
         return asyncio.run(_run(cfg, dashboard))

@@ -26,6 +26,7 @@ import os
 import stat
 import types
 import typing
+import weakref
 from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import Any, Literal, TypeVar, Union, get_args, get_origin, get_type_hints
@@ -36,8 +37,10 @@ T = TypeVar("T")
 
 __all__ = [
     "ConfigError",
+    "Ctx",
     "NotRegularFileError",
     "describe",
+    "given_keys",
     "load_dataclass",
     "load_yaml_file",
     "param",
@@ -80,7 +83,7 @@ def param(
     gt: float | None = None,
     le: float | None = None,
     lt: float | None = None,
-    parse: Callable[[Any, _Ctx], Any] | None = None,
+    parse: Callable[[Any, Ctx], Any] | None = None,
     type_doc: str | None = None,
     default_factory: Callable[[], Any] | None = None,
     allow_inf: bool = False,
@@ -88,7 +91,7 @@ def param(
     """A dataclass field with documentation, unit and range used by the loader and the docs.
 
     ``parse`` replaces the type-driven conversion with a custom one (it receives the raw YAML
-    value and a context whose :meth:`_Ctx.fail` raises a :class:`ConfigError`).
+    value and a context whose :meth:`Ctx.fail` raises a :class:`ConfigError`).
     """
     meta = {
         "doc": doc,
@@ -107,18 +110,23 @@ def param(
 
 
 @dataclasses.dataclass(frozen=True)
-class _Ctx:
+class Ctx:
+    """Where a value being parsed comes from (file and dotted key): what a custom ``parse``
+    of :func:`param` is given, so that its errors name the file and the key."""
+
     source: str
     key: str
 
-    def child(self, name: str | int) -> _Ctx:
+    def child(self, name: str | int) -> Ctx:
         if isinstance(name, int):
-            return _Ctx(self.source, f"{self.key}[{name}]")
-        return _Ctx(self.source, f"{self.key}.{name}" if self.key else name)
+            return Ctx(self.source, f"{self.key}[{name}]")
+        return Ctx(self.source, f"{self.key}.{name}" if self.key else name)
 
     def fail(self, expected: str, got: Any = dataclasses.MISSING) -> typing.NoReturn:
         raise ConfigError(self.source, self.key, expected, got)
 
+
+_Ctx = Ctx  # the former private name (asvpilot_sim.sweep, asvpilot.service.config use it)
 
 MAX_CONFIG_BYTES = 1 << 20
 """Largest configuration file accepted [bytes]; ours are a few KB."""
@@ -317,7 +325,7 @@ def _range_text(meta: Mapping[str, Any]) -> str:
     return " and ".join(parts)
 
 
-def _check_number(value: float, meta: Mapping[str, Any], ctx: _Ctx) -> None:
+def _check_number(value: float, meta: Mapping[str, Any], ctx: Ctx) -> None:
     rng = _range_text(meta)
     if not math.isfinite(value) and not (meta.get("allow_inf") and not math.isnan(value)):
         ctx.fail(f"a finite number{' ' + rng if rng else ''}", value)
@@ -339,7 +347,7 @@ def _discriminator(cls: Any) -> tuple[str, ...] | None:
     return None
 
 
-def _convert(tp: Any, value: Any, ctx: _Ctx, meta: Mapping[str, Any]) -> Any:
+def _convert(tp: Any, value: Any, ctx: Ctx, meta: Mapping[str, Any]) -> Any:
     origin = get_origin(tp)
     if origin in (Union, types.UnionType):
         args = get_args(tp)
@@ -416,7 +424,7 @@ def _type_required(cls: Any) -> bool:
     return f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
 
 
-def _convert_tagged(classes: list[Any], value: Any, ctx: _Ctx) -> Any:
+def _convert_tagged(classes: list[Any], value: Any, ctx: Ctx) -> Any:
     by_tag: dict[str, Any] = {}
     for cls in classes:
         tags = _discriminator(cls)
@@ -432,7 +440,7 @@ def _convert_tagged(classes: list[Any], value: Any, ctx: _Ctx) -> Any:
     return _load(by_tag[tag], value, ctx)
 
 
-def _reject_non_finite(value: Any, ctx: _Ctx, *, allow_inf: bool) -> None:
+def _reject_non_finite(value: Any, ctx: Ctx, *, allow_inf: bool) -> None:
     """Fail on a NaN (or, unless allowed, an infinity) anywhere in a raw YAML value."""
     if isinstance(value, float) and not math.isfinite(value):
         if math.isnan(value) or not allow_inf:
@@ -445,7 +453,7 @@ def _reject_non_finite(value: Any, ctx: _Ctx, *, allow_inf: bool) -> None:
             _reject_non_finite(v, ctx.child(str(k)), allow_inf=allow_inf)
 
 
-def _load(cls: Any, data: Any, ctx: _Ctx) -> Any:
+def _load(cls: Any, data: Any, ctx: Ctx) -> Any:
     if data is None:
         data = {}
     if not isinstance(data, Mapping):
@@ -471,18 +479,34 @@ def _load(cls: Any, data: Any, ctx: _Ctx) -> Any:
             kwargs[name] = parse(data[name], sub)
         else:
             kwargs[name] = _convert(hints[name], data[name], sub, f.metadata)
-    # defaults that depend on what the file gave (e.g. NNConfig's as-specified profile)
-    given_defaults = getattr(cls, "config_defaults", None)
-    if callable(given_defaults):
-        for name, value in given_defaults(dict(kwargs)).items():
-            kwargs.setdefault(name, value)
     try:
         obj = cls(**kwargs)
     except ConfigError:
         raise
     except ValueError as exc:  # cross-field checks in __post_init__
         ctx.fail(str(exc))
+    # which keys the file gave (for printing the resolved configuration); changes no value
+    # and adds nothing to the object (kept beside it, by identity, while it lives)
+    with contextlib.suppress(TypeError):
+        key = id(obj)
+
+        def forget(_ref: weakref.ref[Any], k: int = key) -> None:
+            _GIVEN.pop(k, None)
+
+        _GIVEN[key] = (weakref.ref(obj, forget), frozenset(kwargs))
     return obj
+
+
+_GIVEN: dict[int, tuple[weakref.ref[Any], frozenset[str]]] = {}
+
+
+def given_keys(obj: Any) -> frozenset[str] | None:
+    """The keys a config file gave for ``obj`` (loaded by :func:`load_dataclass`), or None
+    for an object built in code (or by ``dataclasses.replace``)."""
+    entry = _GIVEN.get(id(obj))
+    if entry is None or entry[0]() is not obj:
+        return None
+    return entry[1]
 
 
 def load_dataclass(cls: type[T], data: Any, *, source: str, key: str = "") -> T:
@@ -504,7 +528,7 @@ def load_dataclass(cls: type[T], data: Any, *, source: str, key: str = "") -> T:
     ConfigError
         On the first unknown key, wrong type, missing required key or out-of-range value.
     """
-    result: T = _load(cls, data, _Ctx(source, key))
+    result: T = _load(cls, data, Ctx(source, key))
     return result
 
 
@@ -597,7 +621,7 @@ def schema_markdown(cls: Any, title: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def vector3(value: Any, ctx: _Ctx) -> tuple[float, float, float]:
+def vector3(value: Any, ctx: Ctx) -> tuple[float, float, float]:
     """Parse a 3-vector given as a list of 3 numbers or one number (applied to every axis)."""
     if isinstance(value, int | float) and not isinstance(value, bool):
         v = float(value)

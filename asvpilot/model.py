@@ -28,7 +28,7 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any, Literal
 
-from asvpilot.config import _Ctx, param
+from asvpilot.config import Ctx, param
 
 __all__ = [
     "PARAMETER_SETS",
@@ -171,7 +171,7 @@ PARAMETER_SETS: dict[str, VesselParams] = {
 }
 
 
-def _parse_overrides(value: Any, ctx: _Ctx) -> dict[str, Any]:
+def _parse_overrides(value: Any, ctx: Ctx) -> dict[str, Any]:
     if value is None:
         return {}
     if not isinstance(value, dict):

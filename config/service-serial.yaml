@@ -23,12 +23,14 @@ control:
     legs: 4
     speed: 0.4
     blend_time: 10.0
+  # The best configuration (type nn at its defaults: feedback-only command bound, nonlinear
+  # damping and earth-bias regressor columns, physical parameter box, freeze anti-windup;
+  # docs/results.md), with the command bound of this boat. `asvpilot` prints every key and
+  # its source at start and writes them into metrics.json.
   controller:
     type: nn
     name: nn
     nu_max: [0.8, 0.4, 0.3]
-    learning_law: sigma
-    sigma: 0.001
 encoder:
   type: rc_override
   force_max: [8.0, 4.0, 2.5]

@@ -35,7 +35,7 @@ from asvpilot_sim.scenario import ScenarioConfig, load_scenario, metrics, run_co
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "config" / "scenarios"
 
-PAPER: dict[str, Any] = AS_SPECIFIED  # the profile's values, from the one place
+PAPER: dict[str, Any] = AS_SPECIFIED  # the as-specified type's values, from the one place
 
 
 def _nn(nu_max: tuple[float, float, float], **over: Any) -> NNConfig:

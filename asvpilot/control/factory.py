@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Literal
 
-from asvpilot.config import _Ctx, param, vector3
+from asvpilot.config import Ctx, param, vector3
 from asvpilot.control.base import Controller, Limits, Saturation
 from asvpilot.control.kinematic import KinematicLaw
 from asvpilot.control.learning import NeuralNetwork
@@ -21,17 +21,22 @@ Vec3 = tuple[float, float, float]
 V3 = "number or list of 3 numbers"
 
 __all__ = [
+    "AS_SPECIFIED",
     "ControllerConfig",
+    "NNAsSpecifiedConfig",
     "NNConfig",
     "PIDConfig",
     "SMCConfig",
     "build_controller",
     "extra_layout",
+    "format_resolved",
     "physical_box",
+    "resolve_controller",
+    "resolved_json",
 ]
 
 
-def _positive3(value: Any, ctx: _Ctx) -> Vec3:
+def _positive3(value: Any, ctx: Ctx) -> Vec3:
     v = vector3(value, ctx)
     for i, x in enumerate(v):
         if not x > 0:
@@ -39,7 +44,7 @@ def _positive3(value: Any, ctx: _Ctx) -> Vec3:
     return v
 
 
-def _nonneg3(value: Any, ctx: _Ctx) -> Vec3:
+def _nonneg3(value: Any, ctx: Ctx) -> Vec3:
     v = vector3(value, ctx)
     for i, x in enumerate(v):
         if not x >= 0:
@@ -47,18 +52,18 @@ def _nonneg3(value: Any, ctx: _Ctx) -> Vec3:
     return v
 
 
-def _any3(value: Any, ctx: _Ctx) -> Vec3:
+def _any3(value: Any, ctx: Ctx) -> Vec3:
     return vector3(value, ctx)
 
 
-def _optional_positive3(value: Any, ctx: _Ctx) -> Vec3 | None:
+def _optional_positive3(value: Any, ctx: Ctx) -> Vec3 | None:
     return None if value is None else _positive3(value, ctx)
 
 
-def _gamma(value: Any, ctx: _Ctx) -> tuple[float, ...] | tuple[tuple[float, ...], ...]:
+def _gamma(value: Any, ctx: Ctx) -> tuple[float, ...] | tuple[tuple[float, ...], ...]:
     """Gamma of (38): a number (times I_9), 9 diagonal values, or a symmetric 9x9 matrix."""
 
-    def num(x: Any, c: _Ctx) -> float:
+    def num(x: Any, c: Ctx) -> float:
         if isinstance(x, bool) or not isinstance(x, int | float) or not math.isfinite(x):
             c.fail("a finite number", x)
         return float(x)
@@ -114,23 +119,8 @@ class ProjectionConfig:
             raise ValueError("projection box needs w_min <= w_max")
 
 
-#: What an entry must give, at most, to get the best configuration (issue 13).
-_GAIN_KEYS = frozenset({"type", "name", "k", "K_c", "Gamma", "nu_max"})
-#: Keys added after the first specification; giving them never selects as_specified.
-_EXTENSION_KEYS = frozenset(
-    {
-        "command_shaping",
-        "aux_mass_min",
-        "regressor_damping",
-        "regressor_bias",
-        "Gamma_damping",
-        "Gamma_bias",
-        "box",
-        "box_bound",
-        "normalised",
-    }
-)
-#: The as-specified values of the keys whose defaults changed with issue 13.
+#: The values of ``type: nn_as_specified`` that differ from ``type: nn`` (the controller as
+#: first specified, before issue 13's defaults; docs/deviations.md item 22).
 AS_SPECIFIED: dict[str, Any] = {
     "command_shaping": "saturate",
     "regressor_damping": "linear",
@@ -147,6 +137,8 @@ class NNConfig:
 
     type: Literal["nn"] = param(doc="controller kind")
     name: str = param("nn", doc="label used for output files and tables")
+    # every default below has one meaning, whatever else an entry gives; the controller as
+    # first specified is its own type (NNAsSpecifiedConfig)
     k: Vec3 = param(
         (3.0, 3.0, 0.3),
         parse=_positive3,
@@ -228,28 +220,6 @@ class NNConfig:
     normalised: bool = param(
         False, doc="normalised gradient: divide the learning step by 1 + ||Y||^2"
     )
-    profile: Literal["auto", "default", "as_specified"] = param(
-        "auto",
-        doc="which defaults a config file's unset keys get. default: the field defaults (the "
-        "best configuration); as_specified: the controller as first specified (whole-command "
-        "tanh bound, paper regressor (18), no bias, no box, K_d 0.5, eps 0.05); auto: "
-        "as_specified when the entry gives any key beyond type, name, k, K_c, Gamma, nu_max, "
-        "learning and the extension keys, otherwise default",
-    )
-
-    @classmethod
-    def config_defaults(cls, given: Mapping[str, Any]) -> dict[str, Any]:
-        """Defaults for the keys a config file left unset, by ``profile`` (see its doc).
-
-        An entry written for the controller as first specified (it names learning_law, robust,
-        K_d, eps, anti_windup, ...) keeps meaning what it meant: new structure is opt-in for
-        it. An entry that gives only the gains gets the best configuration.
-        """
-        profile = given.get("profile", "auto")
-        if profile == "auto":
-            paper_keys = set(given) - _GAIN_KEYS - _EXTENSION_KEYS - {"profile", "learning"}
-            profile = "as_specified" if paper_keys else "default"
-        return dict(AS_SPECIFIED) if profile == "as_specified" else {}
 
     def __post_init__(self) -> None:
         if len(self.w0) != 9:
@@ -260,6 +230,47 @@ class NNConfig:
             raise ValueError("learning_law 'projection' needs a 'projection' box or ball")
         if self.robust != "paper" and any(k < 0 for k in self.K_d):
             raise ValueError("K_d must be >= 0 for the sign and tanh robust terms")
+
+
+@dataclass(frozen=True, kw_only=True)
+class NNAsSpecifiedConfig(NNConfig):
+    """The NN controller as first specified: ``type: nn`` with the defaults it had before
+    issue 13 (whole-command tanh bound, paper regressor (18) only, no bias, no box,
+    K_d 0.5, eps 0.05). The presets that compare with the paper and the independent
+    reference use it; every key keeps its meaning (deviations.md item 22)."""
+
+    type: Literal["nn_as_specified"] = param(doc="controller kind")  # type: ignore[assignment]
+    name: str = param("nn_as_specified", doc="label used for output files and tables")
+    command_shaping: Literal["feedback", "saturate"] = param(
+        "saturate",
+        doc="with nu_max: bound only the feedback part (no bias at zero error) or the whole "
+        "command nu_max tanh(raw / nu_max) (the issue's original definition)",
+    )
+    K_d: Vec3 = param(
+        (0.5, 0.5, 0.5),
+        parse=_any3,
+        type_doc=V3,
+        doc="k_d (paper: constant vector) or K_d (sign, tanh) of (26)",
+        unit="N, N, N m",
+    )
+    eps: float = param(
+        0.05, gt=0.0, doc="boundary layer of the tanh robust term", unit="m/s, rad/s"
+    )
+    regressor_damping: Literal["linear", "nonlinear"] = param(
+        "linear",
+        doc="linear: (18) only; nonlinear: add |u| u_c, u^2 u_c, |v| v_c, |r| v_c, |v| r_c, "
+        "|r| r_c columns (Skjetne-type damping)",
+    )
+    regressor_bias: Literal["none", "body", "earth"] = param(
+        "none",
+        doc="none; body: a constant body-frame force per axis; earth: body plus cos/sin(psi) "
+        "per axis (an earth-fixed force such as a current's drag)",
+    )
+    box: Literal["physical", "none"] = param(
+        "none",
+        doc="physical: after every update keep m11, m22, m33, d11, d22, d33 (and the nonlinear "
+        "diagonal damping) >= 0 and every weight within +/- box_bound; none: no box",
+    )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -320,7 +331,58 @@ class SMCConfig:
     )
 
 
-ControllerConfig = NNConfig | PIDConfig | SMCConfig
+ControllerConfig = NNConfig | NNAsSpecifiedConfig | PIDConfig | SMCConfig
+
+
+def resolve_controller(cfg: ControllerConfig) -> list[tuple[str, Any, str]]:
+    """Every key of a controller entry with its value and where it came from.
+
+    Rows ``(key, value, source)``, source ``"file"`` (the entry gave the key), ``"default"``
+    (it did not: the type's default), or ``"code"`` (built in code, not loaded from a file).
+    Nested entries (``projection``, ``nominal``) are flattened to dotted keys.
+    """
+    from asvpilot.config import given_keys
+
+    rows: list[tuple[str, Any, str]] = []
+
+    def walk(obj: Any, prefix: str, inherited: str | None) -> None:
+        given = given_keys(obj)
+        for f in dataclasses.fields(obj):
+            value = getattr(obj, f.name)
+            if inherited == "default":
+                src = "default"
+            elif given is None:
+                src = "code"
+            else:
+                src = "file" if f.name in given else "default"
+            if dataclasses.is_dataclass(value) and not isinstance(value, type):
+                walk(value, f"{prefix}{f.name}.", src if src == "default" else None)
+            else:
+                rows.append((f"{prefix}{f.name}", value, src))
+
+    walk(cfg, "", None)
+    return rows
+
+
+def resolved_json(cfg: ControllerConfig) -> dict[str, Any]:
+    """:func:`resolve_controller` as JSON-ready ``{key: {"value": ..., "source": ...}}``."""
+
+    def plain(v: Any) -> Any:
+        if isinstance(v, tuple | list):
+            return [plain(x) for x in v]
+        if isinstance(v, dict):
+            return {str(k): plain(x) for k, x in v.items()}
+        if v is None or isinstance(v, bool | int | float | str):
+            return v
+        return repr(v)
+
+    return {k: {"value": plain(v), "source": src} for k, v, src in resolve_controller(cfg)}
+
+
+def format_resolved(cfg: ControllerConfig) -> str:
+    """:func:`resolve_controller` as lines ``key = value  (source)``."""
+    return "\n".join(f"  {k} = {v!r}  ({src})" for k, v, src in resolve_controller(cfg))
+
 
 _THETA_NONNEG = (True, True, False, True, True, True, False, False, True)
 # Per row, (is a damping weight, must be >= 0) of the nonlinear damping columns, in the

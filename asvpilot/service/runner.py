@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from asvpilot.control.factory import resolved_json
 from asvpilot.link.codec import MavCodec, load_signing_key
 from asvpilot.link.endpoint import LinkEndpoint, PeerFilter
 from asvpilot.link.transport import LinkError, OnData, Transport, open_transport
@@ -524,9 +525,9 @@ class Service:
         summary = self.summary()
         if self.run_dir is not None:
             try:
-                write_metrics(
-                    self.run_dir / "metrics.json", {self.cfg.control.controller.name: summary}
-                )
+                ctl = self.cfg.control.controller
+                summary["controller_config"] = resolved_json(ctl)  # every key and its source
+                write_metrics(self.run_dir / "metrics.json", {ctl.name: summary})
             except OSError as exc:
                 self._warn_once(f"cannot write metrics.json ({exc.strerror})")
         if self.csv is not None:

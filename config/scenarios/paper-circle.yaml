@@ -30,7 +30,7 @@ sanity:
   max_speed: 200.0
   max_yaw_rate: 200.0
 controllers:
-  - type: nn
+  - type: nn_as_specified
     name: nn
     k: [3.0, 3.0, 0.3]
     K_c: 8.0
@@ -54,7 +54,7 @@ controllers:
     Lambda: [1.0, 1.0, 1.0]
     nominal:
       parameters: skjetne2004
-  - type: nn
+  - type: nn_as_specified
     name: nn_normalised
     k: [3.0, 3.0, 0.3]
     K_c: 8.0

@@ -30,7 +30,7 @@ sanity:
   max_speed: 200.0
   max_yaw_rate: 200.0
 controllers:
-  - type: nn
+  - type: nn_as_specified
     name: nn
     k: [3.0, 3.0, 0.3]
     K_c: 8.0
@@ -42,7 +42,7 @@ controllers:
     regressor_damping: linear
     regressor_bias: none
     box: none
-  - type: nn
+  - type: nn_as_specified
     name: nn_normalised
     k: [3.0, 3.0, 0.3]
     K_c: 8.0

@@ -31,7 +31,7 @@ trajectory:
   radius: 10.0
   omega: 0.05
 controllers:
-  - type: nn
+  - type: nn_as_specified
     name: nn
     anti_windup: "off"
     k: [3.0, 3.0, 0.3]
@@ -42,7 +42,7 @@ controllers:
     K_d: 0.5
     eps: 0.05
     nu_max: [1.0, 0.5, 0.4]
-  - type: nn
+  - type: nn_as_specified
     name: nn_antiwindup
     anti_windup: freeze
     k: [3.0, 3.0, 0.3]
@@ -52,7 +52,7 @@ controllers:
     K_d: 0.5
     eps: 0.05
     nu_max: [1.0, 0.5, 0.4]
-  - type: nn
+  - type: nn_as_specified
     name: nn_no_learning
     k: [3.0, 3.0, 0.3]
     K_c: 8.0

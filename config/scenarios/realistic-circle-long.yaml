@@ -28,7 +28,7 @@ controllers:
     K_c: 8.0
     Gamma: 1.0
     nu_max: [1.0, 0.5, 0.4]
-  - type: nn
+  - type: nn_as_specified
     name: nn_as_specified
     anti_windup: "off"
     k: [3.0, 3.0, 0.3]

@@ -32,7 +32,7 @@ trajectory:
 # smc is given the plant's model as its nominal model (stated below), pid_tuned is placed
 # on the same nominal model, pid has the paper's gains.
 controllers:
-  - type: nn
+  - type: nn_as_specified
     name: nn
     anti_windup: "off"
     k: [3.0, 3.0, 0.3]
@@ -43,7 +43,7 @@ controllers:
     K_d: 0.5
     eps: 0.05
     nu_max: [1.0, 0.5, 0.4]
-  - type: nn
+  - type: nn_as_specified
     name: nn_antiwindup
     anti_windup: freeze
     k: [3.0, 3.0, 0.3]
@@ -53,7 +53,7 @@ controllers:
     K_d: 0.5
     eps: 0.05
     nu_max: [1.0, 0.5, 0.4]
-  - type: nn
+  - type: nn_as_specified
     name: nn_no_learning
     k: [3.0, 3.0, 0.3]
     K_c: 8.0
@@ -62,7 +62,7 @@ controllers:
     K_d: 0.5
     eps: 0.05
     nu_max: [1.0, 0.5, 0.4]
-  - type: nn
+  - type: nn_as_specified
     name: nn_as_specified
     anti_windup: "off"
     k: [3.0, 3.0, 0.3]

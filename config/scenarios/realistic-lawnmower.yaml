@@ -24,7 +24,7 @@ trajectory:
   speed: 0.4
   blend_time: 10.0
 controllers:
-  - type: nn
+  - type: nn_as_specified
     name: nn
     nu_max: [1.0, 0.5, 0.4]
     learning_law: sigma

@@ -33,7 +33,6 @@ controllers:
     nu_max: [0.5, 0.3, 0.3]
   - type: nn
     name: nn_paper38
-    profile: default                # the best configuration but for the law and regressor
     nu_max: [0.5, 0.3, 0.3]
     learning_law: paper38
     regressor_damping: linear

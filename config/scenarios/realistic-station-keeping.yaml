@@ -22,7 +22,7 @@ trajectory:
   position: [0.0, 0.0]
   heading: 0.5
 controllers:
-  - type: nn
+  - type: nn_as_specified
     name: nn
     nu_max: [0.5, 0.3, 0.3]
     learning_law: sigma

@@ -14,7 +14,7 @@ samples: 1000
 seed: 2026
 chunk_size: 500
 controllers:
-  - type: nn
+  - type: nn_as_specified
     name: nn
     anti_windup: "off"
     k: [3.0, 3.0, 0.3]

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from asvpilot.allocation import Allocation, ThrusterAllocation
-from asvpilot.config import _Ctx, load_dataclass, load_yaml_file, param
+from asvpilot.config import Ctx, load_dataclass, load_yaml_file, param
 from asvpilot.control.base import Saturation
 from asvpilot.control.factory import ControllerConfig, build_controller
 from asvpilot.model import ModelConfig, build_params
@@ -52,7 +52,7 @@ __all__ = [
 ]
 
 
-def _limits(value: Any, ctx: _Ctx) -> tuple[float, float, float]:
+def _limits(value: Any, ctx: Ctx) -> tuple[float, float, float]:
     if not isinstance(value, list) or len(value) != 3:
         ctx.fail("a list of 3 numbers (null entries mean no limit)", value)
     out = []

@@ -29,7 +29,7 @@ def service_config(tmp: Path, **sections: Any) -> Path:
 def nn_entry(nn: Any, anti_windup: str) -> dict[str, Any]:
     """The service YAML entry of a scenario's as-specified NN controller ``nn``."""
     return {
-        "type": "nn",
+        "type": "nn_as_specified",
         "name": "nn",
         "nu_max": list(nn.nu_max),
         "anti_windup": anti_windup,

@@ -22,7 +22,7 @@ trajectory:
   a_e: 6.0
   omega: 0.03
 controllers:
-  - type: nn
+  - type: nn_as_specified
     name: nn
     nu_max: [1.0, 0.5, 0.4]
     learning_law: sigma

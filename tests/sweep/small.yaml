@@ -5,7 +5,7 @@ samples: 8
 seed: 5
 chunk_size: 3
 controllers:
-  - type: nn
+  - type: nn_as_specified
     name: nn
     nu_max: [1.0, 0.5, 0.4]
     learning_law: sigma

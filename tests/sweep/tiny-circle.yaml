@@ -15,9 +15,8 @@ trajectory:
   radius: 10.0
   omega: 0.05
 controllers:
-  - type: nn
+  - type: nn_as_specified
     name: nn
-    profile: as_specified            # what the batch implements (docs/sweep.md)
     k: [3.0, 3.0, 0.3]
     nu_max: [1.0, 0.5, 0.4]
   - type: smc

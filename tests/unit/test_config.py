@@ -90,7 +90,7 @@ def test_bad_scenarios_name_file_and_key(tmp_path: Path, new: str, key: str, exp
         ("{type: nn, learning_law: sigma}", "controllers[0]", "sigma > 0"),
         ("{type: nn, eps: 0}", "controllers[0].eps", "> 0"),
         ("{type: nn, robust: fuzzy}", "controllers[0].robust", "one of"),
-        ("{type: lqr}", "controllers[0].type", "one of 'nn', 'pid', 'smc'"),
+        ("{type: lqr}", "controllers[0].type", "one of 'nn', 'nn_as_specified', 'pid', 'smc'"),
         ("{type: pid, K_P: [1, 1, -1]}", "controllers[0].K_P[2]", ">= 0"),
         ("{type: smc, nominal: {parameters: nope}}", "controllers[0].nominal.parameters", "one of"),
         ("{type: nn, gains: 3}", "controllers[0].gains", "unknown key"),

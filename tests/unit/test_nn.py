@@ -13,7 +13,16 @@ from hypothesis import strategies as st
 
 from asvpilot.config import load_dataclass
 from asvpilot.control.base import Saturation
-from asvpilot.control.factory import NNConfig, build_controller
+from asvpilot.control.factory import (
+    AS_SPECIFIED,
+    NNAsSpecifiedConfig,
+    NNConfig,
+    PIDConfig,
+    SMCConfig,
+    build_controller,
+    format_resolved,
+    resolve_controller,
+)
 from asvpilot.control.kinematic import KinematicLaw, body_error
 from asvpilot.control.learning import NeuralNetwork
 from asvpilot.control.nn import NNController
@@ -69,7 +78,7 @@ def _literal_options() -> list[tuple[str, str]]:
     hints = typing.get_type_hints(NNConfig)
     out = []
     for f in dataclasses.fields(NNConfig):
-        if f.name in ("type", "profile"):  # profile picks defaults; test_profile_* covers it
+        if f.name == "type":
             continue
         if typing.get_origin(hints[f.name]) is typing.Literal:
             out += [(f.name, v) for v in typing.get_args(hints[f.name])]
@@ -358,25 +367,84 @@ def _nn(**given: object) -> NNConfig:
     return load_dataclass(NNConfig, {"type": "nn", **given}, source="test")
 
 
-def test_profile_gains_only_entry_gets_the_best_configuration() -> None:
-    cfg = _nn(k=[3.0, 3.0, 0.3], K_c=8.0, Gamma=1.0, nu_max=[1.0, 0.5, 0.4], learning=False)
-    fields = {f.name: f.default for f in dataclasses.fields(NNConfig)}
-    for name in ("command_shaping", "regressor_damping", "regressor_bias", "box", "K_d", "eps"):
-        assert getattr(cfg, name) == fields[name]
-    assert (cfg.command_shaping, cfg.regressor_bias, cfg.box) == ("feedback", "earth", "physical")
+def _plain(value: object) -> object:
+    """A default value as a config file writes it (lists, mappings)."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, tuple | list):
+        return [_plain(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    return value
 
 
-def test_profile_an_entry_naming_paper_options_keeps_its_first_meaning() -> None:
-    cfg = _nn(nu_max=[1.0, 0.5, 0.4], robust="tanh", learning_law="paper38")
-    assert (cfg.command_shaping, cfg.regressor_damping, cfg.regressor_bias, cfg.box) == (
-        "saturate",
-        "linear",
-        "none",
-        "none",
+_TYPES = {"nn": NNConfig, "nn_as_specified": NNAsSpecifiedConfig, "pid": PIDConfig,
+          "smc": SMCConfig}  # fmt: skip
+
+
+@pytest.mark.parametrize("kind", sorted(_TYPES))
+def test_every_key_written_at_its_default_gives_the_identical_controller(kind: str) -> None:
+    """Writing a key at its default value changes nothing else (no key-sensitive defaults)."""
+    cls = _TYPES[kind]
+    base = load_dataclass(cls, {"type": kind}, source="test")
+    ref = TRAJ.reference(3.0)
+    eta, nu = (1.0, 9.0, 0.4), (0.3, 0.05, -0.02)
+    sat = Saturation(tau_min=(-2.0, -1.5, -1.0), tau_max=(2.0, 1.5, 1.0))
+
+    def steps(cfg: object) -> list[object]:
+        ctl = build_controller(cfg, sat)  # type: ignore[arg-type]
+        return [ctl.step(eta, nu, ref, 0.05)[:3] for _ in range(5)]
+
+    expected = steps(base)
+    fields = [f for f in dataclasses.fields(cls) if f.name != "type"]
+    assert len(fields) >= 4
+    for f in fields:
+        default = getattr(base, f.name)
+        cfg = load_dataclass(cls, {"type": kind, f.name: _plain(default)}, source="test")
+        assert cfg == base, f.name
+        assert steps(cfg) == expected, f.name
+    # and all of them at once
+    every = {f.name: _plain(getattr(base, f.name)) for f in fields}
+    assert load_dataclass(cls, {"type": kind, **every}, source="test") == base
+
+
+def test_nn_defaults_do_not_depend_on_the_keys_given() -> None:
+    """An entry naming the paper's keys is still ``type: nn`` with its own defaults; the
+    as-specified controller is its own type, with fixed defaults."""
+    paperish = _nn(nu_max=[1.0, 0.5, 0.4], robust="tanh", learning_law="paper38", K_d=1.5)
+    gains_only = _nn(nu_max=[1.0, 0.5, 0.4])
+    for name in ("command_shaping", "regressor_damping", "regressor_bias", "box", "eps"):
+        assert getattr(paperish, name) == getattr(gains_only, name), name
+    assert (gains_only.command_shaping, gains_only.regressor_bias, gains_only.box) == (
+        "feedback",
+        "earth",
+        "physical",
     )
-    assert cfg.K_d == (0.5, 0.5, 0.5) and cfg.eps == 0.05
-    # an explicit key always wins over the profile's default
-    assert _nn(robust="tanh", box="physical").box == "physical"
-    # and the profile can be named
-    assert _nn(robust="tanh", profile="default").command_shaping == "feedback"
-    assert _nn(profile="as_specified").regressor_bias == "none"
+    spec = load_dataclass(NNAsSpecifiedConfig, {"type": "nn_as_specified"}, source="test")
+    for name, value in AS_SPECIFIED.items():
+        assert getattr(spec, name) == value, name
+    # an explicit key still wins in either type
+    assert (
+        load_dataclass(
+            NNAsSpecifiedConfig, {"type": "nn_as_specified", "box": "physical"}, source="test"
+        ).box
+        == "physical"
+    )
+
+
+def test_resolved_controller_names_every_key_and_its_source() -> None:
+    cfg = _nn(K_c=[8.0, 8.0, 8.0], robust="tanh")
+    rows = {k: (v, src) for k, v, src in resolve_controller(cfg)}
+    assert set(rows) == {f.name for f in dataclasses.fields(NNConfig)}
+    assert rows["K_c"] == ((8.0, 8.0, 8.0), "file")
+    assert rows["robust"] == ("tanh", "file")
+    assert rows["box"] == ("physical", "default")
+    assert rows["type"] == ("nn", "file")
+    pid = load_dataclass(PIDConfig, {"type": "pid", "nominal": {"mass_scale": 1.1}}, source="t")
+    prow = {k: (v, src) for k, v, src in resolve_controller(pid)}
+    assert prow["nominal.mass_scale"] == (1.1, "file")
+    assert prow["nominal.parameters"] == ("skjetne2004", "default")
+    assert prow["K_P"][1] == "default"
+    built = dataclasses.replace(cfg, K_c=(9.0, 9.0, 9.0))  # not from a file
+    assert {src for _, _, src in resolve_controller(built)} == {"code"}
+    assert "K_c = (8.0, 8.0, 8.0)  (file)" in format_resolved(cfg)
