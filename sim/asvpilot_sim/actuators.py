@@ -42,7 +42,7 @@ from asvpilot.allocation import (
 from asvpilot.config import param
 from asvpilot.control.base import Saturation
 from asvpilot.link.setpoint import normalise
-from asvpilot_sim.sitl.mixer import MixerParams, OmniMixer
+from asvpilot_sim.mixer import MixerParams, OmniMixer
 
 Vec3 = tuple[float, float, float]
 

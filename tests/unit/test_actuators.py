@@ -15,7 +15,7 @@ from asvpilot_sim.actuators import (
     omni_full_scale,
     omnix_layout,
 )
-from asvpilot_sim.sitl.mixer import MixerParams, OmniMixer
+from asvpilot_sim.mixer import MixerParams, OmniMixer
 
 P = PropellerParams()
 

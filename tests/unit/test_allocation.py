@@ -15,7 +15,7 @@ from asvpilot_sim.actuators import (
     omni_full_scale,
     omnix_layout,
 )
-from asvpilot_sim.sitl.mixer import MixerParams, OmniMixer
+from asvpilot_sim.mixer import MixerParams, OmniMixer
 
 PROP = PropellerParams(n_max=28.0, tau_n_s=0.0, n_dot_max=0.0)
 TRUE = AllocationConfig(

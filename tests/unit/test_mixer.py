@@ -1,4 +1,4 @@
-"""ArduPilot Rover omni mixer (sim/asvpilot_sim/sitl/mixer.py) against ArduPilot's documented
+"""ArduPilot Rover omni mixer (sim/asvpilot_sim/mixer.py) against ArduPilot's documented
 behaviour (AP_MotorsUGV::output_omni, get_scaled_throttle, slew_limit_throttle; Rover
 Mode::get_pilot_desired_steering_and_throttle), with the expected outputs derived by hand."""
 
@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from asvpilot_sim.sitl.mixer import FRAMES, MixerParams, OmniMixer, expo_curve, expo_inverse
+from asvpilot_sim.mixer import FRAMES, MixerParams, OmniMixer, expo_curve, expo_inverse
 
 NO_SLEW = MixerParams(FRAME_TYPE=2, MOT_SLEWRATE=0.0, PILOT_STEER_TYPE=3)
 
