@@ -186,3 +186,24 @@ def test_cli_rejects_unknown_controller_override(tmp_path: Path) -> None:
         check=False,
     )
     assert proc.returncode == 2 and "--only" in proc.stderr
+
+
+def test_controllers_in_parallel_give_the_same_runs_as_one_by_one() -> None:
+    """``run_controllers`` with worker processes == in this process, bit for bit."""
+    import dataclasses
+
+    import numpy as np
+
+    from asvpilot_sim.scenario import run_controllers
+
+    cfg = load_scenario(SCENARIOS / "realistic-circle.yaml")
+    cfg = dataclasses.replace(cfg, duration=4.0)
+    ticks: list[tuple[str, float]] = []
+    par = run_controllers(cfg, jobs=2, progress=lambda name, t: ticks.append((name, t)))
+    seq = run_controllers(cfg, jobs=1)
+    assert [log.controller for log in par] == [c.name for c in cfg.controllers]
+    for a, b in zip(par, seq, strict=True):
+        assert a.controller == b.controller
+        assert np.array_equal(a.data, b.data), a.controller
+        assert a.substeps == b.substeps
+    assert {name for name, _ in ticks} <= {c.name for c in cfg.controllers} and ticks

@@ -28,7 +28,7 @@ from asvpilot_sim.scenario import (
     RunLog,
     ScenarioConfig,
     load_scenario,
-    run_controller,
+    run_controllers,
     write_outputs,
 )
 
@@ -70,6 +70,12 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--control-rate", type=float, default=None, help="override control rate [Hz]")
     run.add_argument("--physics-rate", type=float, default=None, help="override physics rate [Hz]")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.add_argument(
+        "--jobs",
+        type=int,
+        default=None,
+        help="controllers run at once, one process each (default: one per core; 1: in order)",
+    )
 
     plot = sub.add_parser(
         "plot",
@@ -310,13 +316,16 @@ def cmd_run(args: argparse.Namespace, console: Console) -> int:
         console=console,
         disable=not show,
     ) as progress:
-        for ctl in cfg.controllers:
-            task = progress.add_task(ctl.name, total=cfg.duration, t="")
+        tasks = {
+            c.name: progress.add_task(c.name, total=cfg.duration, t="") for c in cfg.controllers
+        }
 
-            def tick(t: float, task: Any = task) -> None:
-                progress.update(task, completed=t, t=f"t={t:6.1f} s")
+        def tick(name: str, t: float) -> None:
+            progress.update(tasks[name], completed=t, t=f"t={t:6.1f} s")
 
-            logs.append(run_controller(cfg, ctl, progress=tick))
+        # the controllers in parallel, one process per core (same results as one by one)
+        logs = run_controllers(cfg, jobs=args.jobs, progress=tick)
+        for task in tasks.values():
             progress.update(task, completed=cfg.duration)
     metrics = write_outputs(out, logs, cfg)
     ss = metrics[logs[0].controller]["ss_window"]

@@ -48,6 +48,7 @@ __all__ = [
     "load_scenario",
     "metrics",
     "run_controller",
+    "run_controllers",
     "write_outputs",
 ]
 
@@ -291,6 +292,65 @@ def run_controller(
         log.extra["tau_delivered"] = np.array(delivered, dtype=float).reshape(-1, 3)
         log.extra["actuators"] = plant.actuators
     return log
+
+
+def _run_one(cfg: ScenarioConfig, ctl_cfg: ControllerConfig, ticks: Any | None) -> RunLog:
+    """One controller's run in a worker process; progress goes to the ``ticks`` queue."""
+    progress = None
+    if ticks is not None:
+        every = max(cfg.duration / 50.0, 1e-9)
+        last = [-every]
+
+        def progress(t: float) -> None:
+            if t - last[0] >= every:
+                last[0] = t
+                ticks.put((ctl_cfg.name, t))
+
+    return run_controller(cfg, ctl_cfg, progress=progress)
+
+
+def run_controllers(
+    cfg: ScenarioConfig,
+    controllers: Sequence[ControllerConfig] | None = None,
+    *,
+    jobs: int | None = None,
+    progress: Callable[[str, float], None] | None = None,
+) -> list[RunLog]:
+    """:func:`run_controller` for each controller of a scenario, ``jobs`` at a time.
+
+    Each run is independent and deterministic, so running them in worker processes gives
+    the same logs as one after the other (only ``wall_time_s`` differs). ``jobs`` None:
+    one process per core, at most one per controller; 1: in this process. ``progress`` is
+    called with (controller name, simulated time).
+    """
+    import os
+
+    ctls = list(cfg.controllers if controllers is None else controllers)
+    n = min(len(ctls), jobs or os.cpu_count() or 1)
+    if n <= 1:
+        logs = []
+        for c in ctls:
+            tick = None if progress is None else (lambda t, name=c.name: progress(name, t))
+            logs.append(run_controller(cfg, c, progress=tick))
+        return logs
+    import multiprocessing as mp
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from queue import Empty
+
+    ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
+    with ctx.Manager() as manager, ProcessPoolExecutor(n, mp_context=ctx) as pool:
+        ticks = manager.Queue() if progress is not None else None
+        futures = [pool.submit(_run_one, cfg, c, ticks) for c in ctls]
+        pending = set(futures)
+        while pending:
+            _, pending = wait(pending, timeout=0.25, return_when=FIRST_COMPLETED)
+            while ticks is not None and progress is not None:
+                try:
+                    name, t = ticks.get_nowait()
+                except Empty:
+                    break
+                progress(name, t)
+        return [f.result() for f in futures]
 
 
 def allocated(actuation: Any) -> Sequence[float]:

@@ -53,9 +53,9 @@ from asvpilot.link.setpoint import (
     pwm_from_norm,
 )
 from asvpilot_sim.actuators import ChannelDriven, Cybership2Actuators
+from asvpilot_sim.mixer import MixerParams
 from asvpilot_sim.plant import Cybership2
 from asvpilot_sim.sitl.config import SitlConfig
-from asvpilot_sim.mixer import MixerParams
 from asvpilot_sim.sitl.params import ParamTable
 from asvpilot_sim.sitl.routing import Router, inbound_from_message
 
