@@ -31,6 +31,17 @@ def test_bench_quick_emits_json(tmp_path: Path) -> None:
         step["numpy_median_us"] / step["step_median_us"]
     )
     assert data["rk4_step_us"]["rk4_step_median_us"] > 0.0
+    # one allocation per control tick, offline and in the service core, no forward model
+    counts = data["allocations_per_tick"]
+    assert set(counts) == {
+        "offline_realistic-circle-thrusters",
+        "offline_realistic-circle-cybership2",
+        "service_core_omni",
+    }
+    for part in counts.values():
+        assert part["ticks"] > 100
+        assert part["allocate_per_tick"] == 1.0
+        assert part["forward_per_tick"] == 0.0
 
 
 def test_plot_writes_the_figures(tmp_path: Path) -> None:

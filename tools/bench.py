@@ -11,6 +11,12 @@ are shared and noisy: compare within a run, not across days):
   and a straightforward numpy implementation of the paper-options step
   (:class:`asvpilot.control.reference.NumpyNNController`), with the ratio.
 - ``rk4_step_us``: one Cybership II RK4 sub-step (four derivative evaluations).
+- ``allocations_per_tick``: allocations and forward-model calls per control tick, offline
+  (omni boat with the service's allocation, Cybership II thrusters) and in the service core
+  (virtual time): one allocation per tick (:func:`count_allocations`).
+- ``preset_parallel``: ``asvpilot-sim run realistic-circle`` (9 controllers) with the
+  controllers on 2 worker processes vs 1, and that the logs are equal
+  (``--control-only`` runs the controller, allocation and these timings only).
 - ``paper_circle_run_s``: wall time of the 300 s ``paper-circle`` scenario (all controllers,
   one after the other, in this process).
 - ``sitl_lockstep``: a 300 s lockstep SITL run at 50 Hz exchanged over loopback UDP with the
@@ -343,6 +349,105 @@ def bench_allocation(number: int, repeat: int) -> dict[str, Any]:
     }
 
 
+def count_allocations(steps: int = 200) -> dict[str, Any]:
+    """Allocations (``allocate``) and forward-model calls per control tick, counted.
+
+    Offline: ``run_controller`` on the omni boat with the service's allocation
+    (realistic-circle-thrusters) and on the Cybership II thrusters
+    (realistic-circle-cybership2). Service: the bridge core in virtual time (the tests'
+    scripted vehicle) with the same omni allocation. Each should be 1 allocation per tick
+    and no extra forward-model call (before: 2 allocations + 1 forward model on the service,
+    2 offline).
+    """
+    from asvpilot import allocation as al
+
+    counts = {"allocate": 0, "forward": 0}
+    originals: dict[tuple[Any, str], Callable[..., Any]] = {
+        (al.ChannelAllocator, "allocate"): al.ChannelAllocator.allocate,
+        (al.ChannelAllocator, "forward"): al.ChannelAllocator.forward,
+        (al.Cybership2Allocator, "allocate"): al.Cybership2Allocator.allocate,
+    }
+
+    def counting(cls: Any, name: str) -> Any:
+        inner = originals[(cls, name)]
+
+        def wrapper(self: Any, *a: Any, **k: Any) -> Any:
+            counts[name] += 1
+            return inner(self, *a, **k)
+
+        return wrapper
+
+    out: dict[str, Any] = {}
+    try:
+        for cls, name in originals:
+            setattr(cls, name, counting(cls, name))
+        for preset, ctl_name in (
+            ("realistic-circle-thrusters", "nn_antiwindup"),
+            ("realistic-circle-cybership2", "nn_antiwindup"),
+        ):
+            cfg = load_scenario(SCENARIOS / f"{preset}.yaml")
+            cfg = dataclasses.replace(cfg, duration=steps / cfg.control_rate_hz)
+            ctl = next(c for c in cfg.controllers if c.name == ctl_name)
+            counts.update(allocate=0, forward=0)
+            log = run_controller(cfg, ctl)
+            ticks = log.data.shape[0]
+            out[f"offline_{preset}"] = {
+                "ticks": ticks,
+                "allocate_per_tick": counts["allocate"] / ticks,
+                "forward_per_tick": counts["forward"] / ticks,
+            }
+        try:  # the service core, driven in virtual time by the tests' scripted vehicle
+            sys.path.insert(0, str(ROOT))
+            from tests.service.virtual import Script, config, drive, make
+
+            alloc = load_scenario(
+                SCENARIOS / "realistic-circle-thrusters.yaml"
+            ).actuators.allocation
+            assert alloc is not None
+            run = make(
+                config(
+                    safety={"arm": True, "set_manual": True},
+                    encoder={"allocation": alloc},
+                )
+            )
+            counts.update(allocate=0, forward=0)
+            drive(run, Script(pose=(-5.0, -7.0, 0.8)), 0.0, 4.0)
+            ticks = len(run.rows)
+            out["service_core_omni"] = {
+                "ticks": ticks,
+                "allocate_per_tick": counts["allocate"] / max(ticks, 1),
+                "forward_per_tick": counts["forward"] / max(ticks, 1),
+            }
+        except ImportError as exc:  # pragma: no cover - not run from a checkout
+            out["service_core_omni"] = f"skipped: {exc}"
+    finally:
+        for (cls, name), fn in originals.items():
+            setattr(cls, name, fn)
+    return out
+
+
+def bench_preset_parallel(name: str = "realistic-circle") -> dict[str, Any]:
+    """Wall time of a whole preset (``asvpilot-sim run NAME``: every controller) with the
+    controllers in 1 process vs 2 worker processes, side by side; the logs must be equal."""
+    import os
+
+    from asvpilot_sim.scenario import run_controllers
+
+    cfg = load_scenario(SCENARIOS / f"{name}.yaml")
+    out: dict[str, Any] = {"preset": name, "controllers": len(cfg.controllers)}
+    logs = {}
+    for jobs in (2, 1):
+        load = os.getloadavg()[0]
+        t0 = time.perf_counter()
+        logs[jobs] = run_controllers(cfg, jobs=jobs)
+        out[f"jobs_{jobs}"] = {"wall_s": time.perf_counter() - t0, "loadavg_1min": load}
+    out["speedup_2_vs_1"] = out["jobs_1"]["wall_s"] / out["jobs_2"]["wall_s"]
+    out["same_results"] = all(
+        np.array_equal(a.data, b.data) for a, b in zip(logs[1], logs[2], strict=True)
+    )
+    return out
+
+
 def _sweep_plan(n: int, duration: float | None, chunk: int) -> Any:
     import dataclasses
 
@@ -603,6 +708,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--service-memory-only", action="store_true", help="only the service memory benchmark"
     )
+    ap.add_argument(
+        "--control-only",
+        action="store_true",
+        help="only the controller step, allocation counts and paper-circle / preset timings",
+    )
     args = ap.parse_args(argv)
     if args.service_only or args.service_memory_only:
         part: dict[str, Any] = {"service_memory": bench_service_memory()}
@@ -615,6 +725,18 @@ def main(argv: list[str] | None = None) -> int:
             args.json.write_text(text + "\n")
         return 0
     number, repeat = (2000, 5) if args.quick else (20000, 15)
+    if args.control_only:
+        part = {
+            "controller_step_us": bench_controller(number, repeat),
+            "allocations_per_tick": count_allocations(),
+            "paper_circle_run_s": bench_paper_circle(),
+            "preset_parallel": None if args.quick else bench_preset_parallel(),
+        }
+        text = json.dumps(part, indent=2)
+        print(text)
+        if args.json:
+            args.json.write_text(text + "\n")
+        return 0
     if args.sweep or args.sweep_full:
         machine = {"python": sys.version.split()[0], "numpy": np.__version__}
         res = {
@@ -635,12 +757,14 @@ def main(argv: list[str] | None = None) -> int:
         "controller_step_us": bench_controller(number, repeat),
         "rk4_step_us": bench_rk4(number * 5, repeat),
         "allocation_us": bench_allocation(number, repeat),
+        "allocations_per_tick": count_allocations(),
         "paper_circle_run_s": None if args.quick else bench_paper_circle(),
         "sitl_lockstep": bench_sitl_lockstep(20.0 if args.quick else 300.0),
         "scheduler": bench_scheduler(1.0 if args.quick else 5.0),
         "service": None if args.quick else bench_service(30.0),
         "service_memory": None if args.quick else bench_service_memory(),
         "dashboard": None if args.quick else bench_dashboard(30.0),
+        "preset_parallel": None if args.quick else bench_preset_parallel(),
     }
     text = json.dumps(result, indent=2)
     print(text)

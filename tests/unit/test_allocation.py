@@ -193,3 +193,28 @@ def test_delivered_limits_give_the_controller_what_the_actuators_deliver() -> No
     assert flags[0] and tau[0] <= 8.0 + 1e-9
     with pytest.raises(ValueError):
         DeliveredLimits(box)
+
+
+def test_offline_run_allocates_once_per_control_tick(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The allocation the controller's limits compute is the one the plant is driven with."""
+    import dataclasses
+
+    from asvpilot.allocation import ChannelAllocator
+    from asvpilot_sim.scenario import load_scenario, run_controller
+
+    from ..conftest import SCENARIOS
+
+    calls = []
+    inner = ChannelAllocator.allocate
+
+    def counting(self: ChannelAllocator, tau: tuple[float, float, float]) -> object:
+        calls.append(tau)
+        return inner(self, tau)
+
+    monkeypatch.setattr(ChannelAllocator, "allocate", counting)
+    monkeypatch.setattr(ChannelAllocator, "forward", lambda *a: pytest.fail("forward model"))
+    cfg = load_scenario(SCENARIOS / "realistic-circle-thrusters.yaml")
+    cfg = dataclasses.replace(cfg, duration=1.0)
+    ctl = next(c for c in cfg.controllers if c.name == "nn_antiwindup")
+    log = run_controller(cfg, ctl)
+    assert len(calls) == log.data.shape[0]
