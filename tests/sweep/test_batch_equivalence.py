@@ -399,3 +399,51 @@ def test_physical_box_uses_each_vessels_actuator_authority() -> None:
     # the last weight is yaw's sin(psi) bias: authority max(|tau_min|, |tau_max|) of yaw
     assert clipped[-1].tolist() == [2.5, 0.5]
     assert clipped[0].tolist() == [nn.box_bound, nn.box_bound]
+
+
+def _libm_tanh(a: Any) -> Any:
+    """numpy's namespace with libm's tanh: the same functions as the scalar binding."""
+    arr = np.asarray(a, dtype=float)
+    return np.array([math.tanh(x) for x in arr.ravel()]).reshape(arr.shape)
+
+
+def test_bindings_are_bit_identical_with_the_same_functions() -> None:
+    """One kernel per law: the batch binding (numpy arrays) equals the scalar binding (floats)
+    to the last bit for every controller option, once both use libm's tanh; states, references
+    and limits differ per vessel, and the learned weights are compared after every step."""
+    from asvpilot.control.base import Saturation
+    from asvpilot.control.factory import build_controller
+    from asvpilot.control.xp import NumpyNamespace
+    from asvpilot_sim.batch.controllers import RefArrays
+
+    groups: dict[str, list[Any]] = {}
+    for _, ctl in _new_option_vessels():
+        groups.setdefault(ctl.name, []).append(ctl)
+    groups["pid_pp"] = [PIDConfig(type="pid", name="pid_pp", tuning="pole_placement")] * 2
+    groups["pid"] = [PIDConfig(type="pid", name="pid", anti_windup=True)] * 2
+    groups["smc_bl"] = [SMCConfig(type="smc", name="smc_bl", boundary_layer=0.05)] * 2
+    groups["smc_sgn"] = [SMCConfig(type="smc", name="smc_sgn")] * 2
+    rng = np.random.default_rng(16)
+    xp = NumpyNamespace(tanh=_libm_tanh)
+    for name, cfgs in groups.items():
+        n = len(cfgs)
+        hi = np.array([[8.0, 4.0, 2.5], [3.0, 1.0, 0.4]])[:n]
+        lo = -hi
+        batch = BatchController(cfgs, lo, hi, xp=xp)
+        scalars = [
+            build_controller(c, Saturation(tau_min=tuple(lo[i]), tau_max=tuple(hi[i])))
+            for i, c in enumerate(cfgs)
+        ]
+        for _ in range(150):
+            st = rng.normal(size=(6, n)) * np.array([[3.0], [3.0], [2.0], [0.5], [0.2], [0.2]])
+            rf = rng.normal(size=(11, n))
+            rep = batch.ctl.step(tuple(st[:3]), tuple(st[3:]), RefArrays(*rf), 0.02)
+            for i, ctl in enumerate(scalars):
+                ref_i = RefArrays(*(float(x) for x in rf[:, i]))
+                one = ctl.step(
+                    tuple(float(x) for x in st[:3, i]), tuple(float(x) for x in st[3:, i]),
+                    ref_i, 0.02,
+                )  # fmt: skip
+                for a, b in ((rep.tau_cmd, one.tau_cmd), (rep.tau, one.tau), (rep.w, one.w)):
+                    got = [float(np.broadcast_to(x, (n,))[i]) for x in a]
+                    assert got == list(b), name
