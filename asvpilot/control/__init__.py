@@ -11,6 +11,9 @@ One module per concept:
 - :mod:`~asvpilot.control.smc`         sliding-mode baseline (40)
 - :mod:`~asvpilot.control.base`        step report, saturation, the controller protocol
 - :mod:`~asvpilot.control.factory`     controller configs and construction from them
+- :mod:`~asvpilot.control.xp`          the array namespaces: each law is written once and runs
+  on floats (service, offline runner) and on (N,) arrays (the batch simulator); the module
+  docstring says how a new law plugs in
 """
 
 from asvpilot.control.base import Controller, Saturation, StepReport

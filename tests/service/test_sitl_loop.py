@@ -52,7 +52,12 @@ def test_lockstep_service_computes_what_the_core_computes(tmp_path: Path) -> Non
     svc.wait_ready()  # listening before the SITL publishes its first state
     with sitl(["--config", str(SCENARIO), "--lockstep", "--out", f"udpout:127.0.0.1:{port}"]):
         assert svc.wait(timeout=120) == 0, svc.errors + svc.output
-    live, _ = _run_dir_csv(tmp_path / "runs")
+    live, summary = _run_dir_csv(tmp_path / "runs")
+    # metrics.json records the resolved controller: every key, its value and its source
+    resolved = summary["nn"]["controller_config"]
+    assert resolved["type"] == {"value": "nn_as_specified", "source": "file"}
+    assert resolved["anti_windup"] == {"value": "off", "source": "file"}
+    assert resolved["box"] == {"value": "none", "source": "default"}
     off = run_controller(
         scen.__class__(**{**scen.__dict__, "duration": duration}),
         nn,
