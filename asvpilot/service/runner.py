@@ -23,6 +23,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from asvpilot.control.factory import resolved_json
 from asvpilot.link.codec import MavCodec, load_signing_key
 from asvpilot.link.endpoint import LinkEndpoint, PeerFilter
 from asvpilot.link.transport import LinkError, OnData, Transport, open_transport
@@ -330,7 +331,9 @@ class Service:
             with contextlib.suppress(Exception):
                 loop.remove_signal_handler(sig)
         summary = self.summary()
-        self.outputs.close(self.cfg.control.controller.name, summary)
+        ctl = self.cfg.control.controller
+        summary["controller_config"] = resolved_json(ctl)  # every key and its source
+        self.outputs.close(ctl.name, summary)
         with contextlib.suppress(Exception):
             await self.endpoint.close()
         self.final_summary = summary

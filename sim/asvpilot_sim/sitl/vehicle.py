@@ -25,13 +25,13 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from asvpilot.link.codec import LinkCounters
 from asvpilot.link.setpoint import denormalise
 from asvpilot_sim.actuators import ChannelDriven, Cybership2Actuators
+from asvpilot_sim.mixer import MixerParams
 from asvpilot_sim.plant import Cybership2
 from asvpilot_sim.sitl.boot import Boot
 from asvpilot_sim.sitl.clock import Clock, SystemClock
 from asvpilot_sim.sitl.config import SitlConfig
 from asvpilot_sim.sitl.inbound import HANDLERS, send_pending_param_lists
 from asvpilot_sim.sitl.link import SitlLink
-from asvpilot_sim.sitl.mixer import MixerParams
 from asvpilot_sim.sitl.params import ParamTable
 from asvpilot_sim.sitl.routing import Router, inbound_from_message
 from asvpilot_sim.sitl.setpoints import Setpoints
