@@ -225,6 +225,7 @@ def test_tcp_server_drops_for_a_client_that_never_reads() -> None:
 
 @pytest.mark.sitl
 def test_sitl_tcpin_gives_each_client_its_own_rates() -> None:
+    from asvpilot_sim.sitl.params import FAST_BOOT
     from asvpilot_sim.sitl.runner import SitlOptions, prepare
 
     with socket.socket() as s:
@@ -233,7 +234,9 @@ def test_sitl_tcpin_gives_each_client_its_own_rates() -> None:
 
     async def main() -> tuple[int, int]:
         _cfg, vehicle, transports, clock = prepare(
-            SitlOptions(outs=(f"tcpin:127.0.0.1:{port}",), quiet=True)
+            SitlOptions(
+                outs=(f"tcpin:127.0.0.1:{port}",), quiet=True, params=tuple(FAST_BOOT.items())
+            )
         )
         (tr,) = transports
         await tr.start()

@@ -20,6 +20,7 @@ vehicle reports it in SERVO_OUTPUT_RAW for every path.
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Callable
 from typing import Any
 
@@ -40,6 +41,8 @@ __all__ = ["AXIS_RCMAP", "Setpoints"]
 
 AXIS_RCMAP = ("RCMAP_THROTTLE", "RCMAP_YAW", "RCMAP_ROLL")
 """RC channel parameter of surge, sway and yaw (throttle, lateral, steering)."""
+_RC_FIELDS = operator.attrgetter(*(f"chan{ch}_raw" for ch in range(1, RC_CHANNELS + 1)))
+"""chan1_raw .. chan18_raw of an RC_CHANNELS_OVERRIDE, in one call (the lockstep's hot path)."""
 DIRECT_SLOTS = (0, 1, 2, 3, 4)
 """Thruster-level plant: n1, n2, n3, delta1, delta2 in SET_ACTUATOR_CONTROL_TARGET."""
 
@@ -130,8 +133,7 @@ class Setpoints:
             return
         rc_in = list(self.rc_in)
         touched = set()
-        for ch in range(1, RC_CHANNELS + 1):
-            raw = getattr(msg, f"chan{ch}_raw")
+        for ch, raw in enumerate(_RC_FIELDS(msg), start=1):
             if ch <= 8:  # MAVLink: UINT16_MAX ignores the channel, 0 releases it
                 if raw == RC_IGNORE:
                     continue
