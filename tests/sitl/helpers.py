@@ -70,9 +70,9 @@ class Sitl:
     """A running ``asvpilot-sim sitl`` process; stop() sends SIGTERM and waits."""
 
     def __init__(self, args: list[str], *, quiet: bool = False, fast_boot: bool = True) -> None:
-        cmd = [sys.executable, "-m", "asvpilot_sim.cli", "sitl", *args]
-        if fast_boot:
-            cmd += FAST_BOOT_ARGS
+        # the test's own --param values come later and win
+        boot = FAST_BOOT_ARGS if fast_boot else []
+        cmd = [sys.executable, "-m", "asvpilot_sim.cli", "sitl", *boot, *args]
         if quiet:
             cmd.append("--quiet")
         self.proc = subprocess.Popen(

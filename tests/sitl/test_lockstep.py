@@ -67,3 +67,29 @@ def test_lockstep_300_s_matches_offline_plant_and_is_deterministic() -> None:
     again, _ = _run(20.0)
     assert again["states"] == res["states"][: len(again["states"])]
     print(f"lockstep speed-up: {res['speedup']:.1f}x real time ({res['wall_s']:.2f} s wall)")
+
+
+def test_lockstep_does_not_wait_for_setpoints_while_nobody_can_arm(tmp_path: object) -> None:
+    """During the pre-arm period (0.5 s here) the steps advance at real-time pace without
+    waiting; after it every step waits for a setpoint (none comes: each one times out)."""
+    from pathlib import Path
+
+    plant = Path(str(tmp_path)) / "plant.yaml"
+    plant.write_text(Path(PLANT).read_text() + "sitl: {lockstep_timeout_s: 0.05}\n")
+    proc = Sitl(
+        [
+            "--config",
+            str(plant),
+            "--lockstep",
+            "--out",
+            f"udpout:127.0.0.1:{free_udp_port()}",
+            "--duration",
+            "0.7",
+            "--param",
+            "ASV_PREARM_S=0.5",
+        ]
+    )
+    assert proc.proc.wait(timeout=60) == 0
+    proc.stop()
+    final = proc.output.strip().splitlines()[-1]
+    assert "lockstep_timeouts=10" in final, final  # steps 25..34 (t = 0.5 .. 0.68 s)

@@ -347,6 +347,7 @@ class SitlVehicle:
             f"sitl t={t:8.2f} s {state} {MODE_NAMES.get(self.mode, self.mode)}{fs} "
             f"pos=({self.plant.x:.2f}, {self.plant.y:.2f}) m "
             f"tau=({tau[0]:.2f}, {tau[1]:.2f}, {tau[2]:.2f}) {self.summary()}"
+            + (f" lockstep_timeouts={n}" if (n := self.counters.lockstep_timeouts) else "")
             + (f" rejected[{reasons}]" if reasons else "")
             + (f" routing[{routed}]" if (routed := self.router.counters.summary()) else "")
         )
