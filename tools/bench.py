@@ -14,7 +14,8 @@ are shared and noisy: compare within a run, not across days):
 - ``paper_circle_run_s``: wall time of the 300 s ``paper-circle`` scenario (all controllers,
   one after the other, in this process).
 - ``sitl_lockstep``: a 300 s lockstep SITL run at 50 Hz exchanged over loopback UDP with the
-  scripted client of ``tools/lockstep_client.py``, as a multiple of real time.
+  scripted client of ``tools/lockstep_client.py``, as a multiple of real time, and the SITL
+  process's CPU per step (``--lockstep-only``: just this one).
 - ``scheduler``: lateness p50/p99/max and missed ticks of the service's deadline scheduler
   (timerfd) beside plain ``asyncio.sleep`` and sleep-then-spin, at 50/100/500 Hz, with CPU.
 - ``service``: the service at 50 Hz against the real-time SITL for 30 s: CPU share of one
@@ -146,46 +147,56 @@ def bench_paper_circle() -> dict[str, Any]:
 
 
 def bench_sitl_lockstep(duration: float = 300.0) -> dict[str, Any]:
-    """Wall time of a lockstep SITL run driven by the scripted client over loopback UDP."""
+    """Wall time of a lockstep SITL run driven by the scripted client over loopback UDP, and
+    the SITL process's own CPU time per step (user + sys, minus a one-step run's start-up):
+    on a loaded machine the wall figure measures the neighbours, the CPU figure the SITL."""
+    import os
     import socket
     import subprocess
 
     from tools.lockstep_client import run_client
 
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    procs: list[subprocess.Popen[bytes]] = []
+    def one(seconds: float) -> tuple[dict[str, Any], float]:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            s.bind(("127.0.0.1", 0))
+            port = s.getsockname()[1]
+        procs: list[subprocess.Popen[bytes]] = []
 
-    def start() -> None:
-        procs.append(
-            subprocess.Popen(
-                [
-                    sys.executable,
-                    "-m",
-                    "asvpilot_sim.cli",
-                    "sitl",
-                    *FAST_BOOT_ARGS,
-                    "--lockstep",
-                    "--quiet",
-                    "--config",
-                    str(ROOT / "tests" / "sitl" / "plant-at-rest.yaml"),
-                    "--out",
-                    f"udpout:127.0.0.1:{port}",
-                    "--duration",
-                    str(duration),
-                ],
-                cwd=ROOT,
+        def start() -> None:
+            procs.append(
+                subprocess.Popen(
+                    [
+                        sys.executable,
+                        "-m",
+                        "asvpilot_sim.cli",
+                        "sitl",
+                        *FAST_BOOT_ARGS,
+                        "--lockstep",
+                        "--quiet",
+                        "--config",
+                        str(ROOT / "tests" / "sitl" / "plant-at-rest.yaml"),
+                        "--out",
+                        f"udpout:127.0.0.1:{port}",
+                        "--duration",
+                        str(seconds),
+                    ],
+                    cwd=ROOT,
+                )
             )
-        )
 
-    res = run_client(port, ready=start)
-    procs[0].wait(timeout=120)
+        res = run_client(port, ready=start)
+        _pid, _status, usage = os.wait4(procs[0].pid, 0)
+        return res, usage.ru_utime + usage.ru_stime
+
+    start_up, start_cpu = one(0.04)
+    res, cpu = one(duration)
+    steps = res["steps"] - start_up["steps"]
     return {
         "sim_s": res["sim_s"],
         "wall_s": res["wall_s"],
         "steps": res["steps"],
         "speedup_vs_real_time": res["speedup"],
+        "sitl_cpu_us_per_step": round((cpu - start_cpu) / steps * 1e6, 1) if steps > 0 else None,
         "control_rate_hz": 50,
     }
 
@@ -607,7 +618,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--service-memory-only", action="store_true", help="only the service memory benchmark"
     )
+    ap.add_argument("--lockstep-only", action="store_true", help="only the lockstep SITL run")
     args = ap.parse_args(argv)
+    if args.lockstep_only:
+        print(json.dumps({"sitl_lockstep": bench_sitl_lockstep(60.0 if args.quick else 300.0)}))
+        return 0
     if args.service_only or args.service_memory_only:
         part: dict[str, Any] = {"service_memory": bench_service_memory()}
         if args.service_only:
