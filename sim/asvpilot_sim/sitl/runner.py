@@ -330,23 +330,84 @@ async def _realtime(
         await sched.stop()
 
 
-class _StepGate:
-    """What one lockstep step waits for: a setpoint, the timeout, or the stop signal. One
-    future and one timer per step (cheaper than tasks and ``asyncio.wait``: this is the
-    lockstep's hot path)."""
+class _Lockstep:
+    """The lockstep clock, driven by callbacks: a setpoint schedules the step (after the
+    rest of its datagram is handled), a timer ends the wait. No task wakes per step: this is
+    the lockstep's hot path."""
 
-    def __init__(self, loop: asyncio.AbstractEventLoop) -> None:
+    def __init__(
+        self,
+        cfg: ScenarioConfig,
+        vehicle: SitlVehicle,
+        sim: SimClock,
+        duration: float | None,
+        log: Callable[[str], None],
+        loop: asyncio.AbstractEventLoop,
+    ) -> None:
+        self.cfg = cfg
+        self.vehicle = vehicle
+        self.sim = sim
+        self.duration = duration
+        self.log = log
         self.loop = loop
-        self.fut: asyncio.Future[bool] = loop.create_future()
-        self.fut.set_result(True)
+        self.step = 1.0 / cfg.control_rate_hz
+        self.timeout = cfg.sitl.lockstep_timeout_s
+        self.k = 0
+        self.waiting = False
+        self.stopped = False
+        self.timer: asyncio.TimerHandle | None = None
+        self.next_log = vehicle.clock.monotonic() + cfg.sitl.log_interval_s
+        self.done: asyncio.Future[None] = loop.create_future()
 
-    def arm(self) -> asyncio.Future[bool]:
-        self.fut = self.loop.create_future()
-        return self.fut
+    def publish(self) -> None:
+        """State of step k out; then wait for a setpoint (or, booting, one step of time)."""
+        if self.stopped:
+            return
+        v = self.vehicle
+        t = self.k * self.step
+        self.sim.t = t
+        state = v.state_messages(t)
+        for link in v.links:
+            link.send_many(state)  # one datagram per step: one wake-up of the peer
+        v.tick(t, skip_state=True)
+        if self.duration is not None and t >= self.duration - 1e-9:
+            self.stop()
+            return
+        if v.booting(t):  # nobody can arm yet: real-time pace, no setpoint to wait for
+            self.timer = self.loop.call_later(self.step, self.advance)
+        else:
+            self.waiting = True
+            self.timer = self.loop.call_later(self.timeout, self.timed_out)
 
-    def open(self, by_setpoint: bool = True) -> None:
-        if not self.fut.done():
-            self.fut.set_result(by_setpoint)
+    def on_setpoint(self) -> None:
+        if self.waiting:
+            self.waiting = False
+            if self.timer is not None:
+                self.timer.cancel()
+            self.loop.call_soon(self.advance)
+
+    def timed_out(self) -> None:
+        if self.waiting:
+            self.waiting = False
+            self.vehicle.counters.lockstep_timeouts += 1
+            self.advance()
+
+    def advance(self) -> None:
+        if self.stopped:
+            return
+        t = self.k * self.step
+        _advance(self.cfg, self.vehicle, self.step)
+        self.k += 1
+        self.next_log = _log_due(self.cfg, self.vehicle, self.next_log, t, self.log)
+        self.publish()
+
+    def stop(self) -> None:
+        self.stopped = True
+        self.waiting = False
+        if self.timer is not None:
+            self.timer.cancel()
+        if not self.done.done():
+            self.done.set_result(None)
 
 
 async def _lockstep(
@@ -357,40 +418,14 @@ async def _lockstep(
     duration: float | None,
     log: Callable[[str], None],
 ) -> None:
-    loop = asyncio.get_running_loop()
-    step = 1.0 / cfg.control_rate_hz
-    gate = _StepGate(loop)
-    vehicle.setpoint_event = gate.open
-    stopper = asyncio.ensure_future(stop.wait())
-    stopper.add_done_callback(lambda _f: gate.open(False))
-    next_log = vehicle.clock.monotonic() + cfg.sitl.log_interval_s
-    k = 0
-    timeout = cfg.sitl.lockstep_timeout_s
+    clock = _Lockstep(cfg, vehicle, sim, duration, log, asyncio.get_running_loop())
+    vehicle.setpoint_event = clock.on_setpoint
+    clock.publish()
+    stopper: asyncio.Future[Any] = asyncio.ensure_future(stop.wait())
+    ends: set[asyncio.Future[Any]] = {stopper, clock.done}
     try:
-        while not stop.is_set():
-            t = k * step
-            sim.t = t
-            fut = gate.arm()
-            state = vehicle.state_messages(t)
-            for link in vehicle.links:
-                link.send_many(state)  # one datagram per step: one wake-up of the peer
-            vehicle.tick(t, skip_state=True)
-            if duration is not None and t >= duration - 1e-9:
-                break
-            if vehicle.booting(t):
-                # nobody can arm yet: real-time pace, no setpoint to wait for
-                fut.cancel()
-                await asyncio.sleep(step)
-            else:
-                timer = loop.call_later(timeout, gate.open, False)
-                by_setpoint = await fut
-                timer.cancel()
-                if stop.is_set():
-                    break
-                if not by_setpoint:
-                    vehicle.counters.lockstep_timeouts += 1
-            _advance(cfg, vehicle, step)
-            k += 1
-            next_log = _log_due(cfg, vehicle, next_log, t, log)
+        await asyncio.wait(ends, return_when=asyncio.FIRST_COMPLETED)
     finally:
+        clock.stop()
         stopper.cancel()
+        vehicle.setpoint_event = None
