@@ -12,7 +12,6 @@ description: realistic-circle under mass/damping error, current and random initi
 base: ../scenarios/realistic-circle.yaml
 samples: 1000
 seed: 2026
-chunk_size: 500
 controllers:
   - type: nn
     name: nn

@@ -160,8 +160,9 @@ def test_results_do_not_depend_on_the_chunk_size(tmp_path: Path) -> None:
 
 
 def test_chunking_follows_the_cluster() -> None:
-    assert auto_chunk(40, 2) == 10  # 40 runs on 2 threads: 4 tasks, both busy
-    assert auto_chunk(40, 1) == 20
+    assert auto_chunk(40, 2) == 20  # 40 runs on 2 threads: 2 tasks, both busy
+    assert auto_chunk(40, 1) == 40
+    assert auto_chunk(1000, 2) == 500
     assert auto_chunk(10**6, 64) == 1000  # large tasks, bounded
     assert auto_chunk(3, 16) == 1
     assert [c[1:] for c in chunks_of(7, 3)] == [(0, 3), (3, 6), (6, 7)]

@@ -40,7 +40,12 @@ __all__ = [
 
 #: Most runs per task: ~2 KB per vessel, a task of 1000 runs x 4 controllers ~ 8 MB.
 MAX_CHUNK = 1000
-TASKS_PER_THREAD = 2
+#: Tasks per worker thread when the chunk size is automatic: one (a batch's throughput per
+#: CPU second rises with its size, ~1.2e6 sub-steps at 1,000 vessels, ~2.4e6 at 2,000 and
+#: more); progress comes from inside the tasks, so fewer tasks cost no progress resolution.
+TASKS_PER_THREAD = 1
+#: Tasks in flight per worker thread (bounded: the client holds no more than these).
+IN_FLIGHT_PER_THREAD = 2
 
 
 class SweepStateError(ConfigError):
@@ -172,8 +177,8 @@ def chunks_of(n_runs: int, size: int) -> list[tuple[str, int, int]]:
 
 
 def auto_chunk(n_runs: int, threads: int) -> int:
-    """Runs per task from the cluster: about two tasks per worker thread (a batch step has
-    a fixed cost of a few ms, so tasks should be large), at most :data:`MAX_CHUNK`."""
+    """Runs per task from the cluster: :data:`TASKS_PER_THREAD` per worker thread (a batch
+    step has a fixed cost of a few ms, so tasks should be large), at most :data:`MAX_CHUNK`."""
     return max(1, min(MAX_CHUNK, math.ceil(n_runs / (max(1, threads) * TASKS_PER_THREAD))))
 
 
@@ -313,7 +318,7 @@ def _iter_tasks(
         prog.update(cid, 0.0)
         return f
 
-    limit = max(1, ex.threads * TASKS_PER_THREAD)
+    limit = max(1, ex.threads * IN_FLIGHT_PER_THREAD)
     while len(futs) < limit and submit() is not None:
         pass
     ac = distributed.as_completed(list(futs))
