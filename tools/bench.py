@@ -350,6 +350,47 @@ def _sweep_plan(n: int, duration: float | None) -> Any:
     return plan_sweep(ROOT / "config" / "sweeps" / "robustness.yaml", n=n, base_overrides=over)
 
 
+def batch_throughput(
+    sizes: tuple[int, ...], sim_s: float, keep: int | None = None
+) -> tuple[dict[str, Any], Any]:
+    """One batch per size (samples x the shipped sweep's controllers, ``sim_s`` simulated):
+    sub-steps and control steps per second and per CPU second; also the inputs and wall
+    time of the ``keep`` size."""
+    import os
+
+    from asvpilot_sim.batch import run_batch
+    from asvpilot_sim.sweep import chunk_inputs
+
+    thr: dict[str, Any] = {
+        "note": "one process; a physics sub-step is one RK4 step of one vessel, a control "
+        "step one controller step of one vessel (with its sub-steps); per CPU second is the "
+        "figure that does not depend on what else the shared machine runs",
+        "simulated_s": sim_s,
+    }
+    kept = None
+    for samples in sizes:
+        plan = _sweep_plan(samples, sim_s)
+        scen, ctls, _ = chunk_inputs(plan, 0, samples)
+        load0 = os.getloadavg()[0]
+        c0, t0 = time.process_time(), time.perf_counter()
+        res = run_batch(scen, ctls)
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        sub, ctl_steps = int(res.substeps.sum()), int(res.control_steps.sum())
+        thr[f"vessels_{len(scen)}"] = {
+            "wall_s": wall,
+            "cpu_s": cpu,
+            "vessel_substeps_per_s": sub / wall,
+            "vessel_control_steps_per_s": ctl_steps / wall,
+            "vessel_substeps_per_cpu_s": sub / cpu,
+            "vessel_control_steps_per_cpu_s": ctl_steps / cpu,
+            "substeps_per_control_step": sub / ctl_steps,
+            "loadavg_1min": [load0, os.getloadavg()[0]],
+        }
+        if samples == keep:
+            kept = (scen, ctls, wall)
+    return thr, kept
+
+
 def bench_sweep(*, quick: bool, full: bool, full_out: Path | None = None) -> dict[str, Any]:
     """Batch throughput, batch vs scalar runner, 1 vs 2 Dask workers, the shipped sweep.
 
@@ -360,8 +401,7 @@ def bench_sweep(*, quick: bool, full: bool, full_out: Path | None = None) -> dic
     import os
     import tempfile
 
-    from asvpilot_sim.batch import run_batch
-    from asvpilot_sim.sweep import chunk_inputs, run_sweep
+    from asvpilot_sim.sweep import run_sweep
 
     out: dict[str, Any] = {"cores": os.cpu_count()}
     shipped: dict[str, Any] = {}
@@ -381,35 +421,11 @@ def bench_sweep(*, quick: bool, full: bool, full_out: Path | None = None) -> dic
             "out": str(fout),
         }
     sim_s = 5.0 if quick else 10.0
-    # 1. throughput of one batch (one chunk of the sweep: samples x 3 controllers)
-    thr: dict[str, Any] = {
-        "note": "one process; a physics sub-step is one RK4 step of one vessel, a control "
-        "step one controller step of one vessel (with its sub-steps); per CPU second is the "
-        "figure that does not depend on what else the shared machine runs",
-        "simulated_s": sim_s,
-    }
+    # 1. throughput of one batch (samples x the sweep's 4 controllers; 2,500 samples: 1e4 vessels)
     sizes = (100, 200) if quick else (100, 500, 1000, 2500)
-    for samples in sizes:
-        plan = _sweep_plan(samples, sim_s)
-        scen, ctls, _ = chunk_inputs(plan, 0, samples)
-        load0 = os.getloadavg()[0]
-        c0, t0 = time.process_time(), time.perf_counter()
-        res = run_batch(scen, ctls)
-        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-        sub, ctl_steps = int(res.substeps.sum()), int(res.control_steps.sum())
-        thr[f"vessels_{len(scen)}"] = {
-            "wall_s": wall,
-            "cpu_s": cpu,
-            "vessel_substeps_per_s": sub / wall,
-            "vessel_control_steps_per_s": ctl_steps / wall,
-            "vessel_substeps_per_cpu_s": sub / cpu,
-            "vessel_control_steps_per_cpu_s": ctl_steps / cpu,
-            "substeps_per_control_step": sub / ctl_steps,
-            "loadavg_1min": [load0, os.getloadavg()[0]],
-        }
-        if samples == (200 if quick else 500):  # the shipped sweep's chunk size
-            chunk = (scen, ctls, wall)
+    thr, kept = batch_throughput(sizes, sim_s, keep=200 if quick else 500)
     out["batch_throughput"] = thr
+    chunk = kept
     scen, ctls, wall = chunk
     # 2. batch vs the scalar runner on the same runs (a subset, extrapolated)
     k = 2 if quick else 4
@@ -449,7 +465,8 @@ def bench_sweep(*, quick: bool, full: bool, full_out: Path | None = None) -> dic
     scaling["speedup_2_vs_1"] = scaling["workers_1"]["wall_s"] / scaling["workers_2"]["wall_s"]
     out["dask_scaling"] = scaling
     # 4. the shipped sweep, whole (measured first, see above); scalar runner extrapolated
-    scalar_total = scalar_per_run * (400.0 / sim_s) * 1000 * 3
+    n_ctl = len(_sweep_plan(1, None).controllers)
+    scalar_total = scalar_per_run * (400.0 / sim_s) * 1000 * n_ctl
     out["shipped_sweep"] = {"scalar_runner_extrapolated_s": scalar_total, **shipped}
     if "wall_s" in shipped:
         out["shipped_sweep"]["speedup_vs_scalar_extrapolated"] = scalar_total / shipped["wall_s"]
@@ -602,6 +619,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sweep-full", action="store_true", help="--sweep plus the whole sweep")
     ap.add_argument("--sweep-out", type=Path, default=None, help="keep the whole sweep here")
     ap.add_argument(
+        "--batch-throughput",
+        action="store_true",
+        help="only the batch throughput at 1e4 vessels (2,500 samples x 4 controllers, 5 s)",
+    )
+    ap.add_argument(
         "--service-only", action="store_true", help="only the service and memory benchmarks"
     )
     ap.add_argument(
@@ -619,6 +641,13 @@ def main(argv: list[str] | None = None) -> int:
             args.json.write_text(text + "\n")
         return 0
     number, repeat = (2000, 5) if args.quick else (20000, 15)
+    if args.batch_throughput:
+        thr, _ = batch_throughput((2500,), 5.0)
+        text = json.dumps({"batch_throughput": thr}, indent=2)
+        print(text)
+        if args.json:
+            args.json.write_text(text + "\n")
+        return 0
     if args.sweep or args.sweep_full:
         machine = {"python": sys.version.split()[0], "numpy": np.__version__}
         res = {
