@@ -67,12 +67,17 @@ class TrackingMetrics:
         self.tau_sq = np.zeros((3, n))
         self.tv = np.zeros((3, n))
         self.prev_tau = np.full((3, n), math.nan)  # last windowed tau of each run
+        self.started = False  # a windowed row was seen (then every running run has one)
         self.t_win = [math.inf, -math.inf]  # first and last windowed time seen
 
     def add(self, idx: Any, t: Arr, en: Arr, tau: Arr, window: Arr, last: bool) -> None:
-        """Rows at times ``t`` (k,) of runs ``idx`` (m of them): error norms ``en`` (k, m),
-        applied force ``tau`` (k, 3, m), ``window`` (k,) the rows in the steady-state window;
-        ``last``: the block ends the run (its final row is not integrated)."""
+        """Rows at times ``t`` (k,) of runs ``idx`` (m of them; a slice for all): error
+        norms ``en`` (k, m), applied force ``tau`` (k, 3, m), ``window`` (k,) the rows in the
+        steady-state window; ``last``: the block ends the run (its final row is not
+        integrated). The window is the same for every run, so runs start it together."""
+        if en.shape[0] == 1:  # the batch's case: one control step, 1-D arithmetic
+            self._add_row(idx, float(t[0]), en[0], tau[0], bool(window[0]), last)
+            return
         self.peak[idx] = np.maximum(self.peak[idx], en.max(axis=0))
         integrated = en[:-1] if last else en
         if integrated.shape[0]:
@@ -80,19 +85,60 @@ class TrackingMetrics:
         self.max_tau[:, idx] = np.maximum(self.max_tau[:, idx], np.abs(tau).max(axis=0))
         if not window.any():
             return
-        ew, tw = en[window], tau[window]
-        tt = t[window]
-        self.t_win[0] = min(self.t_win[0], float(tt[0]))
-        self.t_win[1] = max(self.t_win[1], float(tt[-1]))
+        ew, tw, tt = en[window], tau[window], t[window]
+        self._window_times(float(tt[0]), float(tt[-1]))
         self.sum_sq[idx] += (ew * ew).sum(axis=0)
         self.n_win[idx] += ew.shape[0]
         self.max_ss[idx] = np.maximum(self.max_ss[idx], ew.max(axis=0))
         self.tau_sq[:, idx] += (tw * tw).sum(axis=0)
-        prev = self.prev_tau[:, idx]
-        first = np.abs(tw[0] - prev)
         steps = np.abs(np.diff(tw, axis=0)).sum(axis=0) if tw.shape[0] > 1 else 0.0
-        self.tv[:, idx] += np.where(np.isnan(first), 0.0, first) + steps
+        if self.started:
+            steps = steps + np.abs(tw[0] - self.prev_tau[:, idx])
+        self.tv[:, idx] += steps
         self.prev_tau[:, idx] = tw[-1]
+        self.started = True
+
+    def _add_row(self, idx: Any, t: float, en: Arr, tau: Arr, window: bool, last: bool) -> None:
+        if isinstance(idx, slice) and idx == slice(None):
+            self._add_row_all(t, en, tau, window, last)
+            return
+        self.peak[idx] = np.maximum(self.peak[idx], en)
+        if not last:
+            self.iae[idx] += en
+        self.max_tau[:, idx] = np.maximum(self.max_tau[:, idx], np.abs(tau))
+        if not window:
+            return
+        self._window_times(t, t)
+        self.sum_sq[idx] += en * en
+        self.n_win[idx] += 1.0
+        self.max_ss[idx] = np.maximum(self.max_ss[idx], en)
+        self.tau_sq[:, idx] += tau * tau
+        if self.started:
+            self.tv[:, idx] += np.abs(tau - self.prev_tau[:, idx])
+        self.prev_tau[:, idx] = tau
+        self.started = True
+
+    def _add_row_all(self, t: float, en: Arr, tau: Arr, window: bool, last: bool) -> None:
+        """:meth:`_add_row` for every run: the same arithmetic, in place."""
+        np.maximum(self.peak, en, out=self.peak)
+        if not last:
+            self.iae += en
+        np.maximum(self.max_tau, np.abs(tau), out=self.max_tau)
+        if not window:
+            return
+        self._window_times(t, t)
+        self.sum_sq += en * en
+        self.n_win += 1.0
+        np.maximum(self.max_ss, en, out=self.max_ss)
+        self.tau_sq += tau * tau
+        if self.started:
+            self.tv += np.abs(tau - self.prev_tau)
+        self.prev_tau[...] = tau
+        self.started = True
+
+    def _window_times(self, first: float, last: float) -> None:
+        self.t_win[0] = min(self.t_win[0], first)
+        self.t_win[1] = max(self.t_win[1], last)
 
     def result(self) -> dict[str, Arr]:
         """Per run: ``rms_error_norm_ss``, ``max_error_norm_ss``, ``peak_error_norm``,

@@ -1,8 +1,9 @@
-# SMC, PID and NN tuned on realistic-circle (nominal plant) with the same budget
-# (6 generations x 8 candidates = 48 evaluations each), scored on 100 s of the run (steady
-# state: the last two thirds) to keep a generation to one short batch; evaluated on the
-# full 400 s run and, held out, on 8 mismatched plants of the robustness sweep (mass and
-# damping off by up to 30 %, current, random start), also 400 s.
+# SMC, PID and NN tuned on realistic-circle (nominal plant, its disturbance and limits) with
+# the same budget (5 generations x 8 candidates = 40 evaluations each), scored on 100 s
+# started on the track (x_d(0), y_d(0), psi_d(0), at the reference speed) so that the
+# steady-state window (the last two thirds) measures tracking, not the 17 m approach of the
+# preset's start; evaluated, held out, on 8 mismatched plants of the robustness sweep (mass
+# and damping off by up to 30 %, current, random start within 10 m), 400 s each.
 #
 #   asvpilot-sim tune config/tune/realistic-circle.yaml --out runs/tune-rc --workers 2
 #
@@ -12,11 +13,11 @@ name: realistic-circle
 description: SMC, PID and NN on realistic-circle, equal budgets, held-out mismatched plants
 training:
   scenarios: [../scenarios/realistic-circle.yaml]
-  overrides: {duration: 100.0}
+  overrides: {duration: 100.0, initial.eta: [0.0, 10.0, 0.0], initial.nu: [0.5, 0.0, -0.05]}
 evaluation:
   sweep: ../sweeps/robustness.yaml
   samples: 8
-generations: 6
+generations: 5
 population: 8
 seed: 1
 objective:

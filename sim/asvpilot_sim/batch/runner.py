@@ -258,7 +258,9 @@ def run_batch(
             ey = p.y - ref.y_d
             ep = wrap_pi(p.psi - ref.psi_d)
             en = error_norm(ex, ey, ep)
-            acc.add(ids, np.array([t]), en[None], np.stack(tau)[None], in_win[k : k + 1],
+            every_vessel = ids.shape[0] == nv  # a slice: no gather / scatter
+            acc.add(slice(None) if every_vessel else ids, np.array([t]), en[None],
+                    np.stack(tau)[None], in_win[k : k + 1],
                     last=k == steps)  # fmt: skip
             control_steps[ids] += 1
             if traced:
