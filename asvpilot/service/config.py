@@ -150,7 +150,14 @@ class SafetyConfig:
     vehicle_timeout_s: float = param(
         30.0, gt=0.0, unit="s", doc="exit with an error if no vehicle is seen this long"
     )
-    arm: bool = param(False, doc="arm the vehicle when ready (otherwise wait for the operator)")
+    arm: bool = param(
+        False,
+        doc="arm the vehicle when ready, once per run: retried with backoff while the "
+        "autopilot refuses, for at most arm_timeout_s (otherwise wait for the operator)",
+    )
+    arm_timeout_s: float = param(
+        60.0, gt=0.0, le=600.0, unit="s", doc="give up arming after refusals for this long"
+    )
     set_manual: bool = param(False, doc="put the vehicle in MANUAL when ready")
     max_speed: float = param(20.0, gt=0.0, unit="m/s", doc="state beyond this is rejected")
     max_yaw_rate: float = param(10.0, gt=0.0, unit="rad/s", doc="state beyond this is rejected")

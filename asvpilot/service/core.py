@@ -8,7 +8,7 @@
 - :class:`~asvpilot.service.streams.StreamRequests` and :class:`~asvpilot.service.streams.Commands`:
   the stream rates we ask for and measure, COMMAND_LONG out and COMMAND_ACK in;
 - :class:`~asvpilot.service.arming.StartupCommands`: MANUAL and ARM when configured;
-- :class:`~asvpilot.service.feedback.RcFeedback`: does the vehicle apply our setpoints?
+- :mod:`asvpilot.service.feedback`: does the vehicle apply our setpoints?
 - :class:`~asvpilot.service.tracking.Tracker`: controller, trajectory, segment clock, metrics;
 - :mod:`asvpilot.service.messages`: every other message we send;
 
@@ -41,11 +41,10 @@ from typing import Any
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from asvpilot.link.modes import MANUAL
-from asvpilot.link.setpoint import pwm_from_norm
 from asvpilot.service import messages
 from asvpilot.service.arming import StartupCommands
 from asvpilot.service.config import ServiceConfig
-from asvpilot.service.feedback import RcFeedback
+from asvpilot.service.feedback import feedback_for
 from asvpilot.service.safety import (
     EXIT_NO_VEHICLE,
     PolicyInputs,
@@ -65,7 +64,7 @@ LPN = mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED
 ATT = mavlink.MAVLINK_MSG_ID_ATTITUDE
 HEARTBEAT = mavlink.MAVLINK_MSG_ID_HEARTBEAT
 ACK = mavlink.MAVLINK_MSG_ID_COMMAND_ACK
-RC_CHANNELS = mavlink.MAVLINK_MSG_ID_RC_CHANNELS
+STATUSTEXT = mavlink.MAVLINK_MSG_ID_STATUSTEXT
 
 
 @dataclass
@@ -186,16 +185,15 @@ class BridgeCore:
         self.tracker.on_row = on_row
         self.vehicle = VehicleLink(s, log=self._log, reject=self._reject)
         self.commands = Commands(cfg.link, reject=self._reject)
-        self.startup = StartupCommands(self.commands)
-        # the encoder's strategies, picked once: RC overrides need MANUAL and can be checked
-        # against RC_CHANNELS
-        rc = cfg.encoder.type == "rc_override"
-        self.needs_manual = rc
-        self.feedback = RcFeedback(cfg.encoder.rc_channels, s.ignored_timeout_s) if rc else None
-        fb_hz = cfg.link.feedback_hz
+        self.startup = StartupCommands(self.commands, arm_timeout_s=s.arm_timeout_s, log=self._log)
+        # the encoder's strategies, picked once: RC overrides need MANUAL; what shows that the
+        # vehicle applies our setpoints depends on the message (feedback.py)
+        kind = cfg.encoder.type
+        self.needs_manual = kind == "rc_override"
+        self.feedback = feedback_for(kind, cfg.encoder.rc_channels, s.ignored_timeout_s)
+        fb, fb_hz = self.feedback, cfg.link.feedback_hz
         self.streams = StreamRequests(
-            cfg.link.stream_hz,
-            Wanted("RC_CHANNELS", RC_CHANNELS, fb_hz) if rc and fb_hz > 0 else None,
+            cfg.link.stream_hz, Wanted(fb.mtype, fb.msgid, fb_hz) if fb_hz > 0 else None
         )
         self.phase = PhaseEstimator()
         self.fault = HeldFault()
@@ -258,6 +256,17 @@ class BridgeCore:
             self._guard(now, f"message handler: {type(exc).__name__}: {exc}")
         return self._drain()
 
+    def operator_resume(self) -> None:
+        """The operator's local action (SIGUSR1): clear the disarm latch and allow one more
+        arming attempt. Nothing that arrives on a link can do this."""
+        was = self.vehicle.operator_resume()
+        self.startup.operator_resume()
+        self._log(
+            "operator resume (SIGUSR1): "
+            + ("disarm latch cleared" if was else "no latch was set")
+            + ("; one arming attempt allowed" if self.cfg.safety.arm else "")
+        )
+
     def on_conflict(self, now: float, why: str) -> None:
         """The link saw two senders with the vehicle's ids (address change, sequence jumps)."""
         self.conflict.t = now
@@ -278,17 +287,22 @@ class BridgeCore:
                 if self.tracker.clock.on_state:
                     self._step(now)
         elif mid == HEARTBEAT:
-            self.vehicle.on_heartbeat(msg, now, self.state.age(now))
+            if self.vehicle.on_heartbeat(msg, now, self.state.age(now)):
+                self.state.note_heartbeat(now)
+                if self.vehicle.armed:
+                    self.startup.on_armed()
+        elif mid == STATUSTEXT:
+            self.startup.on_statustext(str(msg.text))
         elif mid == ACK:
             self._on_ack(msg, now)
-        elif mid == RC_CHANNELS:
-            self._on_rc_channels(msg, now)
+        elif mid == self.feedback.msgid:
+            self._on_feedback(msg, now)
 
     def _on_vehicle_reboot(self, now: float) -> None:
         """The pose clock restarted after the stream was silent (VehicleState saw it)."""
         self._log("vehicle clock restarted after silence: vehicle rebooted")
         self._out.rebooted = True
-        self.vehicle.on_reboot(now)
+        self.vehicle.on_reboot()
         self.streams.reset()
         self.tracker.clock.on_reboot()
 
@@ -299,14 +313,15 @@ class BridgeCore:
         # taken now, so that a lockstep vehicle waiting for the first setpoint gets it at
         # this very pose
         self.vehicle.on_accepted(got[0])
+        if got[0] == mavlink.MAV_CMD_COMPONENT_ARM_DISARM and self.vehicle.armed:
+            self.startup.on_armed()
         if self.tracker.clock.on_state:
             self._step(now)
 
-    def _on_rc_channels(self, msg: Any, now: float) -> None:
-        if self.feedback is not None:
-            why = self.feedback.on_rc_channels(msg, now, tracking=self.safety.tracking)
-            if why:
-                self._set_fault(now, why)
+    def _on_feedback(self, msg: Any, now: float) -> None:
+        why = self.feedback.on_feedback(msg, now, tracking=self.safety.tracking)
+        if why:
+            self._set_fault(now, why)
 
     # ------------------------------------------------------------------ the guard
     def _set_fault(self, now: float, why: str) -> None:
@@ -364,13 +379,13 @@ class BridgeCore:
             mode_reason=mode_reason,
             conflict=self.conflict.active(now, self.state.conflict_t, s.conflict_hold_s),
             fault=self.fault.active(now),
-            disarm_latched=v.latch is not Latch.NONE,
+            disarm_latched=v.latch is Latch.LATCHED,
             link_hint=self.link_hint,
             since_start_s=now - self.started,
             vehicle_timeout_s=s.vehicle_timeout_s,
             restart_on_resume=self.cfg.control.restart_on_resume,
             wants_mode=s.set_manual and v.mode != MANUAL,
-            wants_arm=s.arm and not v.armed and v.latch is Latch.NONE,
+            wants_arm=s.arm and not v.armed and self.startup.may_arm,
             vehicle_restarted=v.restarted,
         )
 
@@ -394,8 +409,7 @@ class BridgeCore:
             sm.to(d.state, d.reason, now)
             if d.state is ServiceState.FAILSAFE:
                 self.tracker.controller.set_learning(False)
-                if self.feedback is not None:
-                    self.feedback.reset()
+                self.feedback.reset()
         elif d.reason and d.reason != sm.reason and st is not ServiceState.TRACKING:
             # READY / WAITING / FAILSAFE: say what it waits for now, once per change
             sm.reason = d.reason
@@ -436,11 +450,7 @@ class BridgeCore:
             self._send(self.neutral())
             return
         self._send(step.message)
-        if self.feedback is not None:
-            u = step.u
-            self.feedback.record(
-                now, (pwm_from_norm(u[0]), pwm_from_norm(u[1]), pwm_from_norm(u[2]))
-            )
+        self.feedback.record(now, step.u)
         self._out.stepped_rx = max(self.state.lp_rx, self.state.att_rx)
         if step.done:
             self._request_stop(0)

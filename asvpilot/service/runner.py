@@ -282,6 +282,9 @@ class Service:
         for sig in (signal.SIGINT, signal.SIGTERM):
             with contextlib.suppress(NotImplementedError, RuntimeError):
                 loop.add_signal_handler(sig, self.stop_event.set)
+        with contextlib.suppress(NotImplementedError, RuntimeError):
+            # the operator's local action: clear the disarm latch (docs/operator.md)
+            loop.add_signal_handler(signal.SIGUSR1, self.core.operator_resume)
         fixed = self.cfg.control.schedule == "fixed"
         self.log(
             f"asvpilot: link {self.url}, {self.cfg.control.schedule} schedule"
@@ -326,7 +329,7 @@ class Service:
             await asyncio.sleep(0.02)
             self._send_all([self.core.neutral()])
         loop = asyncio.get_running_loop()
-        for sig in (signal.SIGINT, signal.SIGTERM):
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGUSR1):
             with contextlib.suppress(Exception):
                 loop.remove_signal_handler(sig)
         summary = self.summary()

@@ -24,7 +24,7 @@ import enum
 import math
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 __all__ = [
     "EXIT_NO_VEHICLE",
@@ -84,6 +84,7 @@ class PolicyInputs:
     fault: str = ""
     """'' or the controller / encoder / feedback fault being held."""
     disarm_latched: bool = False
+    """The operator disarmed: no tracking and no ARM until the operator's local action."""
     link_hint: str = ""
     """What to tell the operator while no heartbeat has arrived (link and sysid)."""
     since_start_s: float = 0.0
@@ -94,7 +95,8 @@ class PolicyInputs:
     wants_mode: bool = False
     """The configuration asks for MANUAL and the vehicle is not in it."""
     wants_arm: bool = False
-    """The configuration asks to arm, the vehicle is disarmed and arming is allowed."""
+    """The configuration asks to arm, the vehicle is disarmed, and the run's one arming
+    attempt is not used up."""
     vehicle_restarted: bool = False
     """The vehicle rebooted and tracking has not run since."""
 
@@ -129,9 +131,12 @@ def blocker(i: PolicyInputs) -> str:
         return i.conflict
     if i.fault:
         return i.fault
+    if i.disarm_latched:
+        return (
+            "vehicle disarmed by the operator: latched (no tracking, no ARM; resume: SIGUSR1 "
+            "or restart)"
+        )
     if not i.armed:
-        if i.disarm_latched:
-            return "vehicle disarmed by the operator (service will not re-arm; arm from the GCS)"
         return "vehicle disarmed"
     if i.mode_reason:
         return i.mode_reason
@@ -144,8 +149,10 @@ def decide(state: ServiceState, i: PolicyInputs) -> Decision:
     - WAITING with no heartbeat at all for ``vehicle_timeout_s`` since the start: exit 3.
     - Entering TRACKING from READY is a fresh start; from FAILSAFE only with
       ``restart_on_resume``.
-    - Start-up commands (MANUAL, ARM as configured) run in READY, and in FAILSAFE after a
-      reboot while the vehicle is present.
+    - Start-up commands: MANUAL (as configured) in READY, and in FAILSAFE after a reboot while
+      the vehicle is present; ARM (as configured, and while the run's one attempt is not used
+      up) in READY or FAILSAFE when arming is all that tracking waits for. An inferred reboot
+      never re-runs ARM: the vehicle was armed in this run, so the attempt is used.
     """
     new, why = _next(state, i)
     if state is ServiceState.STOPPED:
@@ -163,10 +170,17 @@ def decide(state: ServiceState, i: PolicyInputs) -> Decision:
         fresh = state is ServiceState.READY or i.restart_on_resume
         return Decision(new, why, fresh_start=fresh)
     present = i.heartbeat_age_s is not None and i.heartbeat_age_s <= i.heartbeat_timeout_s
-    startup = new is ServiceState.READY or (
-        new is ServiceState.FAILSAFE and i.vehicle_restarted and present
+    ready = new is ServiceState.READY
+    failsafe = new is ServiceState.FAILSAFE and present
+    # ARM only while arming is all that is missing for tracking (in FAILSAFE that happens
+    # only after the operator's local action: the run's one attempt is used once armed)
+    only_disarmed = not blocker(replace(i, armed=True, mode_reason=""))
+    return Decision(
+        new,
+        why,
+        set_mode=(ready or (failsafe and i.vehicle_restarted)) and i.wants_mode,
+        arm=(ready or failsafe) and only_disarmed and i.wants_arm and not i.disarm_latched,
     )
-    return Decision(new, why, set_mode=startup and i.wants_mode, arm=startup and i.wants_arm)
 
 
 def _next(state: ServiceState, i: PolicyInputs) -> tuple[ServiceState, str]:

@@ -5,9 +5,10 @@ Only heartbeats that describe a vehicle count (not a GCS, an onboard controller,
 camera or an ADS-B receiver, and not autopilot INVALID: docs/security.md, D1).
 
 **Disarm latch** (:class:`Latch`). A disarm the service did not command, seen while the link
-was up (heartbeat and pose fresh), is the operator's: ``LATCHED``, and the service never arms
-again in this run (docs/security.md, docs/operator.md). A disarm seen after a gap is
-``PROVISIONAL`` (it may have been the operator, or the vehicle rebooting).
+was up (heartbeat and pose fresh), is the operator's: ``LATCHED``. While latched the service
+neither tracks nor arms. Nothing that arrives on a link clears it (an "armed" HEARTBEAT, a
+reboot, a clock jump): only the operator's local action, :meth:`VehicleLink.operator_resume`
+(SIGUSR1 to the service) or a restart (docs/operator.md, docs/security.md).
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from asvpilot.link.modes import MANUAL
 from asvpilot.service.config import SafetyConfig
 
-__all__ = ["NOT_A_VEHICLE", "REBOOT_GRACE_S", "Latch", "VehicleLink"]
+__all__ = ["NOT_A_VEHICLE", "Latch", "VehicleLink"]
 
 NOT_A_VEHICLE = frozenset(
     {
@@ -33,18 +34,15 @@ NOT_A_VEHICLE = frozenset(
         mavlink.MAV_TYPE_CAMERA,
     }
 )
-REBOOT_GRACE_S = 10.0
 
 
 class Latch(enum.Enum):
-    """Whether the service may arm the vehicle."""
+    """Whether the operator's disarm holds the service back."""
 
     NONE = "none"
-    """Nothing holds arming back."""
-    PROVISIONAL = "provisional"
-    """Disarmed after a gap: the operator, or a reboot (a reboot clears it)."""
     LATCHED = "latched"
-    """The operator disarmed while the link was up: never re-arm."""
+    """The operator disarmed while the link was up: no tracking, no ARM, until the
+    operator's local action."""
 
 
 class VehicleLink:
@@ -77,7 +75,6 @@ class VehicleLink:
         self.armed = False
         self.mode: int | None = None
         self.latch = Latch.NONE
-        self.reboot_t = -math.inf
         self.restarted = False
         """The vehicle rebooted and tracking has not started since."""
         self.we_disarmed = False
@@ -100,28 +97,35 @@ class VehicleLink:
             return False
         gap = math.inf if self.heartbeat_t is None else now - self.heartbeat_t
         armed = bool(msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
-        if self.armed and not armed and not self.we_disarmed:
-            if now - self.reboot_t < REBOOT_GRACE_S:
-                pass  # it rebooted: a reboot disarms, the operator did not
-            elif gap <= self.heartbeat_timeout_s and pose_age_s <= self.stale_timeout_s:
-                self.latch = Latch.LATCHED
-                self.log("vehicle disarmed while the link was up: arming latched off")
-            else:
-                self.latch = Latch.PROVISIONAL
-        if armed:
-            self.latch = Latch.NONE  # armed by somebody (the operator): nothing to hold
+        if (
+            self.armed
+            and not armed
+            and not self.we_disarmed
+            and self.latch is Latch.NONE
+            and gap <= self.heartbeat_timeout_s
+            and pose_age_s <= self.stale_timeout_s
+        ):
+            # (after a gap it may have been a reboot: that disarms, and nothing re-arms)
+            self.latch = Latch.LATCHED
+            self.log(
+                "vehicle disarmed while the link was up: latched (no tracking, no ARM) until "
+                "the operator resumes with SIGUSR1 or restarts the service"
+            )
         self.heartbeat_t = now
         self.armed = armed
         self.mode = int(msg.custom_mode)
         return True
 
-    def on_reboot(self, now: float) -> None:
-        """The vehicle's clock restarted after silence."""
-        self.reboot_t = now
-        if self.latch is Latch.PROVISIONAL:
-            self.latch = Latch.NONE
+    def on_reboot(self) -> None:
+        """The vehicle rebooted (it comes back disarmed; the latch stays as it is)."""
         self.armed = False
         self.restarted = True
+
+    def operator_resume(self) -> bool:
+        """The operator's local action: clear the latch; True if it was latched."""
+        was = self.latch is Latch.LATCHED
+        self.latch = Latch.NONE
+        return was
 
     def on_accepted(self, command: int) -> None:
         """Our ARM or DO_SET_MODE (MANUAL) was accepted: take it now (the next HEARTBEAT

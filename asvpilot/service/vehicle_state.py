@@ -8,18 +8,28 @@ Each message is stamped with the local receive time (the sender's time_boot_ms i
 clock). Messages with non-finite or implausible values are rejected and counted.
 
 time_boot_ms is a uint32 that wraps after 49.7 days: it is unwrapped (a step counts forward
-when it is less than 2^31 ms modulo 2^32), so a wrap is just time going on. A stamp that goes
-back:
+when it is less than 2^31 ms modulo 2^32), so a wrap is just time going on. The rules below
+hold on a shared source (a radio, a serial link, a router, ``tcpin``), where anybody's packets
+arrive with the vehicle's ids (docs/security.md, issue 17):
 
-- by less than ``conflict_jump_ms`` (500 ms): reordering on the link; rejected and counted;
-- by more, while this stream is fresh (its last message is younger than ``stale_s``):
-  rejected. A straggler delayed on a loaded link does this once; two senders with different
-  clocks (pose spoofing, a replay) make the stream go back and forth: four such episodes
-  (a jump back after an accepted message) within one second set :attr:`conflict_t`, and the
-  service goes to FAILSAFE;
-- by more, after the stream was silent for ``stale_s``: the vehicle rebooted. The new epoch
-  is accepted and ``reboots`` goes up. One packet with a small time_boot_ms in the middle of a
-  live stream is therefore never a reboot.
+- **A forward jump is never taken on one packet.** A stamp that runs ahead of our receive
+  clock by more than 500 ms (``JUMP_MS``), or a position that does not follow from the last
+  one and the velocities (more than ``1 m + 0.5 dt + dt^2`` off), starts a *candidate*: it is
+  rejected, and taken only when ``CONFIRM`` (3) packets in a row continue it. A packet that
+  continues the old stream instead contradicts the candidate: two senders, a **conflict**
+  (:attr:`conflict_t`, FAILSAFE at once).
+- **A stamp that goes back** by less than 500 ms is reordering (rejected); by more while the
+  stream is fresh (younger than ``stale_s``) a second clock (rejected). Either is an
+  *episode* when it follows an accepted packet and, for reordering, when its position does not
+  lie on the track; four episodes within a second are a conflict. Two interleaved pose streams
+  make every other packet an episode (or contradict a candidate), whatever their sequence
+  numbers; a lone straggler, or a burst of them, is one episode.
+- **A reboot** is inferred only from what one looks like: the pose streams silent for
+  ``stale_s``, a HEARTBEAT gap of at least ``REBOOT_HB_GAP_S`` ending after the pose went
+  silent (:meth:`VehicleState.note_heartbeat`), and a restarted clock on *both* pose streams
+  for ``CONFIRM`` packets each. Then the new epoch is taken and ``reboots`` goes up. A packet
+  with a small time_boot_ms in the middle of a live stream, or one after an outage while the
+  heartbeat went on, is never a reboot.
 
 Sequence gaps are counted by the link codec.
 """
@@ -37,10 +47,14 @@ __all__ = ["StateCounters", "VehicleState", "state_from_fields"]
 
 Vec3 = tuple[float, float, float]
 
-CONFLICT_JUMP_MS = 500
+JUMP_MS = 500
+CONFLICT_JUMP_MS = JUMP_MS
 CONFLICT_EPISODES = 4
+CONFIRM = 3
+REBOOT_HB_GAP_S = 1.2
 WRAP = 1 << 32
 HALF = 1 << 31
+LP, ATT = "local_position", "attitude"
 
 
 def state_from_fields(
@@ -62,6 +76,41 @@ class StateCounters:
 
     def reject(self, reason: str) -> None:
         self.rejected[reason] = self.rejected.get(reason, 0) + 1
+
+
+@dataclass
+class _Clock:
+    """The accepted time_boot_ms of one stream: raw, unwrapped, and when it arrived."""
+
+    raw: int = -1
+    ms: int = -1
+    rx: float = -math.inf
+    in_back: bool = False
+
+
+@dataclass
+class _Candidate:
+    """A jump (or a restarted clock) waiting for the packets that confirm it."""
+
+    reboot: bool
+    raw: int
+    rx: float
+    value: tuple[float, float, float, float] | None
+    n: int = 1
+
+
+def _follows(
+    prev: tuple[float, float, float, float] | None,
+    dt: float,
+    new: tuple[float, float, float, float] | None,
+) -> bool:
+    """Whether position ``new`` follows from ``prev`` over ``dt`` s with their velocities."""
+    if prev is None or new is None:
+        return True
+    x, y, vx, vy = prev
+    px = x + 0.5 * (vx + new[2]) * dt
+    py = y + 0.5 * (vy + new[3]) * dt
+    return math.hypot(new[0] - px, new[1] - py) <= 1.0 + 0.5 * abs(dt) + dt * dt
 
 
 class VehicleState:
@@ -87,20 +136,18 @@ class VehicleState:
         self.stale_s = stale_s
         self.counters = StateCounters()
         self.conflict_t = -math.inf
-        """When two clocks were last seen on the vehicle's pose streams."""
+        """When two senders were last seen on the vehicle's pose streams."""
         self._episodes: deque[float] = deque(maxlen=CONFLICT_EPISODES)
-        self._in_back = {"local_position": False, "attitude": False}
+        self._hb_last: float | None = None
+        self._hb_gap_end = -math.inf
         self.reset()
 
     def reset(self) -> None:
         """Forget everything (after a vehicle reboot or link loss)."""
         self.lp: tuple[float, float, float, float] | None = None  # x, y, vx, vy
         self.att: tuple[float, float] | None = None  # yaw, yawspeed
-        self.lp_ms = -1
-        self.att_ms = -1
-        self._raw = {"local_position": -1, "attitude": -1}
-        self.lp_rx = -math.inf
-        self.att_rx = -math.inf
+        self._clocks = {LP: _Clock(), ATT: _Clock()}
+        self._cand: dict[str, _Candidate | None] = {LP: None, ATT: None}
         self.version = 0
         """Increments each time both messages have been updated since the last increment
         (a lockstep SITL sends them as a pair; this never mixes a new position with the
@@ -108,36 +155,110 @@ class VehicleState:
         self._lp_new = False
         self._att_new = False
 
-    def _unwrap(self, kind: str, ms: int, last: int, last_rx: float, now: float) -> int | None:
+    @property
+    def lp_ms(self) -> int:
+        return self._clocks[LP].ms
+
+    @property
+    def att_ms(self) -> int:
+        return self._clocks[ATT].ms
+
+    @property
+    def lp_rx(self) -> float:
+        return self._clocks[LP].rx
+
+    @property
+    def att_rx(self) -> float:
+        return self._clocks[ATT].rx
+
+    def note_heartbeat(self, now: float) -> None:
+        """A HEARTBEAT from the vehicle (a reboot shows as a gap in them)."""
+        if self._hb_last is not None and now - self._hb_last >= REBOOT_HB_GAP_S:
+            self._hb_gap_end = now
+        self._hb_last = now
+
+    def _episode(self, kind: str, now: float) -> None:
+        c = self._clocks[kind]
+        if c.in_back:
+            return
+        c.in_back = True
+        self._episodes.append(now)
+        if len(self._episodes) == CONFLICT_EPISODES and now - self._episodes[0] <= 1.0:
+            self.conflict_t = now
+
+    def _continues(
+        self, raw: int, rx: float, prev: Any, raw_new: int, now: float, value: Any
+    ) -> int | None:
+        """The forward step [ms] if a packet continues (raw, rx, prev) in time and position."""
+        d = (raw_new - raw) % WRAP
+        if not 0 < d < HALF or d - (now - rx) * 1000.0 > JUMP_MS:
+            return None
+        return d if _follows(prev, d / 1000.0, value) else None
+
+    def _unwrap(self, kind: str, raw: int, now: float, value: Any) -> int | None:
         """The unwrapped stamp of an accepted message, None if rejected (see module doc)."""
-        raw = self._raw[kind]
-        if last < 0 or raw < 0:
-            self._raw[kind] = ms
-            return ms
-        d = (ms - raw) % WRAP
+        c = self._clocks[kind]
+        if c.raw < 0:
+            c.raw, c.ms = raw, raw
+            return raw
+        prev = self.lp if kind == LP else None
+        cand = self._cand[kind]
+        if cand is not None:
+            if self._continues(cand.raw, cand.rx, cand.value, raw, now, value) is not None:
+                cand.n, cand.raw, cand.rx, cand.value = cand.n + 1, raw, now, value
+                if cand.reboot:
+                    return self._maybe_reboot(kind, raw, now)
+                if cand.n >= CONFIRM:  # the stream that follows confirms the jump
+                    self._cand[kind] = None
+                    c.ms += (raw - c.raw) % WRAP
+                    c.raw = raw
+                    return c.ms
+                self.counters.reject(f"{kind}: time_boot_ms or position jumped (unconfirmed)")
+                return None
+            if self._continues(c.raw, c.rx, prev, raw, now, value) is not None:
+                self._cand[kind] = None  # the old stream goes on: two senders
+                self.conflict_t = now
+        d = (raw - c.raw) % WRAP
         if 0 < d < HALF:
-            self._raw[kind] = ms
-            self._in_back[kind] = False
-            return last + d
+            if self._continues(c.raw, c.rx, prev, raw, now, value) is None:
+                self._cand[kind] = _Candidate(False, raw, now, value)
+                self.counters.reject(f"{kind}: time_boot_ms or position jumped (unconfirmed)")
+                return None
+            c.raw = raw
+            c.ms += d
+            c.in_back = False
+            return c.ms
         if d == 0:
             self.counters.reject(f"{kind}: duplicate time_boot_ms")
             return None
         back = WRAP - d
-        if back < CONFLICT_JUMP_MS:
+        if back < JUMP_MS:
             self.counters.reject(f"{kind}: time_boot_ms went backwards")
+            if not _follows(prev, -back / 1000.0, value):
+                self._episode(kind, now)  # not a straggler of this track
             return None
-        if now - last_rx <= self.stale_s:
+        if now - c.rx <= self.stale_s:
             self.counters.reject(f"{kind}: time_boot_ms jumped back (second clock)")
-            if not self._in_back[kind]:  # a new back-and-forth episode
-                self._in_back[kind] = True
-                self._episodes.append(now)
-                if len(self._episodes) == CONFLICT_EPISODES and now - self._episodes[0] <= 1.0:
-                    self.conflict_t = now
+            self._episode(kind, now)
             return None
-        self.counters.reboots += 1
-        self.reset()
-        self._raw[kind] = ms
-        return ms
+        self._cand[kind] = _Candidate(True, raw, now, value)
+        return self._maybe_reboot(kind, raw, now)
+
+    def _maybe_reboot(self, kind: str, raw: int, now: float) -> int | None:
+        """Take the restarted clock if it looks like a reboot (see module doc)."""
+        cands = [self._cand[LP], self._cand[ATT]]
+        silent_since = max(c.rx for c in self._clocks.values())
+        if (
+            all(x is not None and x.reboot and x.n >= CONFIRM for x in cands)
+            and self._hb_gap_end > silent_since
+        ):
+            self.counters.reboots += 1
+            self.reset()
+            c = self._clocks[kind]
+            c.raw, c.ms = raw, raw
+            return raw
+        self.counters.reject(f"{kind}: time_boot_ms restarted (reboot unconfirmed)")
+        return None
 
     def on_local_position(self, msg: Any, now: float) -> bool:
         """Ingest LOCAL_POSITION_NED received at ``now`` (monotonic s); False if rejected."""
@@ -151,12 +272,12 @@ class VehicleState:
         if math.hypot(vx, vy) > self.max_speed:
             self.counters.reject("local_position: implausible speed")
             return False
-        ms = self._unwrap("local_position", int(msg.time_boot_ms), self.lp_ms, self.lp_rx, now)
+        value = (float(x), float(y), float(vx), float(vy))
+        ms = self._unwrap(LP, int(msg.time_boot_ms), now, value)
         if ms is None:
             return False
-        self.lp = (x, y, vx, vy)
-        self.lp_ms = ms
-        self.lp_rx = now
+        self.lp = value
+        self._clocks[LP].rx = now
         self.counters.positions += 1
         self._lp_new = True
         self._maybe_complete()
@@ -174,12 +295,11 @@ class VehicleState:
         if abs(r) > self.max_yaw_rate:
             self.counters.reject("attitude: implausible yaw rate")
             return False
-        ms = self._unwrap("attitude", int(msg.time_boot_ms), self.att_ms, self.att_rx, now)
+        ms = self._unwrap(ATT, int(msg.time_boot_ms), now, None)
         if ms is None:
             return False
         self.att = (yaw, r)
-        self.att_ms = ms
-        self.att_rx = now
+        self._clocks[ATT].rx = now
         self.counters.attitudes += 1
         self._att_new = True
         self._maybe_complete()

@@ -266,7 +266,7 @@ def test_operator_disarm_latches_against_clock_jump_outage_and_reboot() -> None:
     script.next_hb = 2.0
     drive(run, script, 2.0, 4.0)
     assert run.core.vehicle.latch is Latch.LATCHED
-    assert "service will not re-arm" in run.core.safety.reason
+    assert "latched" in run.core.safety.reason and "SIGUSR1" in run.core.safety.reason
     # (a) one packet with the vehicle's ids and time_boot_ms 0 (a "reboot")
     run.core.on_message(lp(0), 4.0)
     run.core.on_message(att(0), 4.0)
@@ -281,21 +281,57 @@ def test_operator_disarm_latches_against_clock_jump_outage_and_reboot() -> None:
     assert run.core.state.counters.reboots == 1
     assert run.arms(2.0) == []
     assert run.core.safety.state is not ServiceState.TRACKING
-    # the operator arms from the GCS: that is the re-enable; tracking resumes
+    # the operator arms from the GCS: an armed HEARTBEAT arrives on the link, which clears
+    # nothing: still latched, no setpoints
     script.armed = True
     drive(run, script, 18.0, 20.0)
+    assert run.core.safety.state is not ServiceState.TRACKING
+    assert run.core.vehicle.latch is Latch.LATCHED
+    assert all(_neutral(m) for _, m in _overrides(run, 4.0))
+    # the operator's local action (SIGUSR1): tracking resumes, and nothing re-armed
+    run.core.operator_resume()
+    drive(run, script, 20.0, 21.0)
     assert run.core.safety.state is ServiceState.TRACKING and run.arms(2.0) == []
+    assert any("operator resume (SIGUSR1): disarm latch cleared" in x for x in run.logs)
 
 
-def test_reboot_without_operator_disarm_re_arms() -> None:
-    run, script = _armed_run()
+def test_an_inferred_reboot_never_re_runs_arm() -> None:
+    run, script = _armed_run()  # armed in this run: the run's arming attempt is used
     script.silent = lambda t: 2.0 <= t < 3.5
     script.boot = 3.5
     script.armed = False
-    drive(run, script, 2.0, 6.0)
+    drive(run, script, 2.0, 8.0)
     assert run.core.state.counters.reboots == 1
-    assert run.arms(3.5)  # ARM again after the reboot
+    assert run.arms(2.0) == []  # the vehicle came back disarmed: no ARM
     assert run.core.vehicle.latch is Latch.NONE
+    assert run.core.safety.reason == "vehicle disarmed"
+    run.core.operator_resume()  # the operator allows one more attempt
+    drive(run, script, 8.0, 9.0)
+    assert run.arms(8.0)[0] == pytest.approx(8.0, abs=0.021)  # a new attempt, at once
+
+
+def test_arming_retries_with_backoff_shows_prearm_reasons_and_gives_up() -> None:
+    run = make(config(safety={"arm": True, "set_manual": True, "arm_timeout_s": 20.0}))
+    script = Script(armed=False)
+    deny = mavlink.MAVLink_command_ack_message
+
+    def autopilot(t: float) -> list[Any]:  # refuses every ARM, says why once a second
+        out: list[Any] = []
+        for tc, m in run.of("COMMAND_LONG", t - 1e-9):
+            if tc == t and m.command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+                out.append(deny(m.command, mavlink.MAV_RESULT_DENIED, 0, 0, 255, 191))
+        if round(t * 1000) % 1000 == 500:
+            out.append(mavlink.MAVLink_statustext_message(2, b"PreArm: Gyros inconsistent"))
+        return out
+
+    drive(run, script, 0.0, 40.0, extra=autopilot)
+    arms = run.arms()
+    gaps = [round(b - a, 3) for a, b in itertools.pairwise(arms)]
+    assert gaps[:3] == [1.0, 2.0, 4.0] and set(gaps[3:]) == {4.0}  # backoff
+    assert arms[-1] - arms[0] <= 20.0 + 4.0  # gave up after arm_timeout_s
+    assert sum("refuses to arm: PreArm: Gyros inconsistent" in x for x in run.logs) == 1
+    assert any("refused to arm for" in x and "PreArm: Gyros" in x for x in run.logs)
+    assert run.arms(arms[-1] + 1e-6) == []  # never again in this run
 
 
 def test_a_second_clock_on_the_pose_streams_is_a_failsafe_within_one_stale_timeout() -> None:
@@ -444,11 +480,16 @@ def test_the_policy_decides_exit_fresh_start_and_start_up_commands() -> None:
     assert not decide(F, dc.replace(ok, restart_on_resume=False)).fresh_start
     disarmed = dc.replace(ok, armed=False, wants_arm=True, wants_mode=True)
     assert decide(R, disarmed).arm and decide(R, disarmed).set_mode
-    assert not decide(F, disarmed).arm  # a failsafe does not re-run them ...
-    assert decide(F, dc.replace(disarmed, vehicle_restarted=True)).arm  # ... a reboot does
+    assert not decide(F, disarmed).set_mode  # a failsafe does not re-run MANUAL ...
+    assert decide(F, disarmed).arm  # ARM only while the run's attempt is available
+    assert not decide(F, dc.replace(disarmed, pose_age_s=0.6)).arm  # (and arming is all
+    # that tracking waits for)
+    used = dc.replace(disarmed, wants_arm=False, vehicle_restarted=True)
+    rebooted = decide(F, used)  # after a reboot: the vehicle was armed, the attempt is used
+    assert rebooted.set_mode and not rebooted.arm
+    assert not decide(R, dc.replace(disarmed, disarm_latched=True)).arm
     gone = dc.replace(disarmed, vehicle_restarted=True, heartbeat_age_s=5.0)
     assert not decide(F, gone).arm  # not while the vehicle is away
-    assert not decide(R, dc.replace(disarmed, wants_arm=False)).arm
 
 
 @pytest.mark.parametrize("phase_ms", [0.0, 3.0, 7.5, 12.0, 19.5])

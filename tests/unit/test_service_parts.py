@@ -94,14 +94,69 @@ def test_vehicle_state_rejects_bad_positions(msg: object, reason: str) -> None:
     assert vs.lp == (1.0, 2.0, 0.5, 0.0)  # the last good one is kept
 
 
-def test_vehicle_state_rejects_bad_attitude_and_accepts_reboot() -> None:
+def test_vehicle_state_rejects_bad_attitude() -> None:
     vs = VehicleState()
     assert not vs.on_attitude(_att(100, yaw=4.0), 0.0)
     assert not vs.on_attitude(_att(100, r=math.nan), 0.0)
     assert not vs.on_attitude(_att(100, r=50.0), 0.0)
-    assert vs.on_attitude(_att(100_000), 0.0)
-    assert vs.on_attitude(_att(10), 1.0)  # back by > 5 s: a reboot, new epoch
-    assert vs.counters.reboots == 1 and vs.att_ms == 10
+    assert vs.counters.rejected == {
+        "attitude: yaw outside [-pi, pi]": 1,
+        "attitude: non-finite": 1,
+        "attitude: implausible yaw rate": 1,
+    }
+
+
+def _live(vs: VehicleState, t0: float, t1: float, ms0: int, hb: bool = True) -> None:
+    """Pose pairs at 10 Hz (time_boot_ms from ``ms0``) and heartbeats at 1 Hz."""
+    for k in range(round((t1 - t0) * 10)):
+        t = t0 + k * 0.1
+        if hb and k % 10 == 0:
+            vs.note_heartbeat(t)
+        ms = ms0 + round((t - t0) * 1000)
+        vs.on_local_position(_lp(ms, vx=0.0), t)
+        vs.on_attitude(_att(ms), t)
+
+
+def test_a_reboot_is_silence_a_heartbeat_gap_and_both_clocks_restarted() -> None:
+    vs = VehicleState()
+    _live(vs, 0.0, 2.0, 100_000)
+    # silence 2-4 s (no heartbeat, no pose), then the vehicle is back with a new clock
+    _live(vs, 4.0, 5.0, 10)
+    assert vs.counters.reboots == 1 and vs.lp_ms < 2000
+    rej = vs.counters.rejected
+    assert rej["local_position: time_boot_ms restarted (reboot unconfirmed)"] == 3
+    assert rej["attitude: time_boot_ms restarted (reboot unconfirmed)"] == 2  # the third: taken
+    # the pose was silent but the heartbeat went on: never a reboot, whatever the clock says
+    vs = VehicleState()
+    _live(vs, 0.0, 2.0, 100_000)
+    for t in (2.0, 3.0):
+        vs.note_heartbeat(t)
+    _live(vs, 4.0, 5.0, 10)
+    assert vs.counters.reboots == 0 and vs.lp_ms >= 100_000
+    # one packet with a small stamp in a live stream is a second clock, not a reboot
+    vs = VehicleState()
+    _live(vs, 0.0, 2.0, 100_000)
+    assert not vs.on_local_position(_lp(0), 2.0)
+    assert vs.counters.reboots == 0
+
+
+def test_a_forward_jump_is_taken_only_when_the_stream_confirms_it() -> None:
+    vs = VehicleState()
+    _live(vs, 0.0, 1.0, 5000)
+    last = vs.lp_ms
+    jump = 3 * 3600 * 1000
+    got = [
+        vs.on_local_position(_lp(last + jump + 100 * k, vx=0.0), 1.0 + 0.1 * k) for k in range(4)
+    ]
+    assert got == [False, False, True, True]  # the third packet of the new clock confirms it
+    assert vs.lp_ms == last + jump + 300 and vs.conflict_t == -math.inf
+    # a jump the old stream contradicts is two senders: a conflict at once
+    vs = VehicleState()
+    _live(vs, 0.0, 1.0, 5000)
+    last = vs.lp_ms
+    assert not vs.on_local_position(_lp(last + (1 << 31) - 1), 1.0)
+    assert vs.on_local_position(_lp(last + 100, vx=0.0), 1.0)
+    assert vs.conflict_t == 1.0
 
 
 def test_safety_machine_logs_and_refuses_illegal_moves() -> None:
