@@ -224,6 +224,21 @@ class MavCodec:
         s.timestamp = max(s.timestamp, timestamp)
         return True
 
+    def stream_parser(self) -> MavCodec:
+        """A codec for one more byte stream (one TCP client): its own parser state (so that
+        one sender's bytes can never complete another's frame), sharing this codec's identity,
+        signing state (key and replay protection), counters and loss tracking."""
+        child = MavCodec.__new__(MavCodec)
+        child.mav = mavlink.MAVLink(None, srcSystem=self.sysid, srcComponent=self.compid)
+        child.mav.robust_parsing = True
+        child.mav.signing = self.mav.signing
+        if self.signing:
+            child.mav.check_signature = self._check_signature
+        child.counters = self.counters
+        child._seq = self._seq
+        child.signing = self.signing
+        return child
+
     @property
     def sysid(self) -> int:
         return int(self.mav.srcSystem)

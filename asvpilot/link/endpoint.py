@@ -20,6 +20,11 @@ Trust rules (docs/security.md):
 - Sequence numbers of the pinned source that jump by more than a loss/reorder window (64)
   ten times within a second are reported as a conflict too (two interleaved senders make
   nearly every packet jump; loss, jitter and a stall do not).
+- **One parser per source on a byte stream**: each TCP client of a ``tcpin`` (and the server
+  of a ``tcp``) has its own parser, so a stranger's partial frame can never be completed by
+  the vehicle's bytes (frame splicing); each client is a separate source for pinning and
+  conflicts. Parsers of at most ``MAX_STREAM_PARSERS`` sources are kept (least recently heard
+  dropped). Datagrams hold whole packets and share one parser.
 - Parse work is bounded: the bytes parsed per second are capped (a token bucket for the
   pinned source and a smaller one shared by everybody else), and a stranger's datagram is
   parsed only up to ``stranger_datagram_bytes``; what is over is dropped and counted, and
@@ -49,6 +54,7 @@ REJECT_REASONS = (FOREIGN, UNSIGNED, CONFLICT, OVER_BUDGET)
 _UNPINNED = object()
 SEQ_WINDOW = 64
 SEQ_JUMPS = 10
+MAX_STREAM_PARSERS = 32
 
 
 @dataclass(frozen=True)
@@ -150,6 +156,7 @@ class LinkEndpoint:
         self.stranger_datagram_bytes = stranger_datagram_bytes
         self._last_seq: int | None = None
         self._seq_jumps: deque[float] = deque(maxlen=SEQ_JUMPS)
+        self._parsers: dict[Hashable, MavCodec] = {}
 
     @property
     def counters(self) -> Any:
@@ -176,7 +183,7 @@ class LinkEndpoint:
             self.codec.counters.reject(OVER_BUDGET)
             self.overloads += 1
             return
-        for msg in self.codec.feed(data, datagram=self.transport.datagram):
+        for msg in self._parser(source).feed(data, datagram=self.transport.datagram):
             why = self.accept.check(msg)
             if why:
                 self.codec.counters.reject(why)
@@ -186,6 +193,18 @@ class LinkEndpoint:
             if self.tlog is not None:
                 self.tlog(bytes(msg.get_msgbuf()))
             self.on_message(msg, now)
+
+    def _parser(self, source: Any) -> MavCodec:
+        """The codec that parses ``source``'s bytes (see the module doc)."""
+        if self.transport.datagram:
+            return self.codec
+        p = self._parsers.pop(source, None)  # re-inserted last: the table is LRU-ordered
+        if p is None:
+            p = self.codec.stream_parser()
+        self._parsers[source] = p
+        if len(self._parsers) > MAX_STREAM_PARSERS:
+            del self._parsers[next(iter(self._parsers))]
+        return p
 
     def _source_ok(self, source: Any, msg: Any, now: float) -> bool:
         if not self.single_source:
