@@ -1,7 +1,12 @@
 """``asvpilot``: the MAVLink bridge service.
 
 Exit codes: 0 normal stop (signal or --duration), 2 bad configuration or option (nothing
-started), 3 no vehicle seen within ``safety.vehicle_timeout_s``, 4 the link could not be opened.
+started), 3 no vehicle seen within ``safety.vehicle_timeout_s``, 4 the link could not be opened
+(port in use, connection refused, device missing) or was lost, 130 interrupted (Ctrl-C) before
+the service started. Every error is one line on stderr, never a traceback.
+
+Only the standard library is imported at module level, so that a Ctrl-C during start-up (the
+imports take ~1 s) is caught by :func:`main` like any other.
 """
 
 from __future__ import annotations
@@ -10,26 +15,33 @@ import argparse
 import asyncio
 import contextlib
 import dataclasses
+import math
 import sys
-from typing import Any
-
-from rich.console import Console
-from rich.markup import escape
-
-from asvpilot.config import ConfigError
-from asvpilot.link.codec import SigningKeyError
-from asvpilot.link.url import LinkUrlError, parse_link_url
+from typing import Any, NoReturn
 
 EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line (and exit 2), like every other error."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _error(text: str) -> None:
+    print(f"asvpilot: error: {text}", file=sys.stderr, flush=True)
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = _Parser(
         prog="asvpilot",
         description="MAVLink bridge running the Pan-Lai-Yang-Wu NN tracking controller: reads "
         "LOCAL_POSITION_NED and ATTITUDE, sends surge/sway/yaw setpoints. Stops on SIGINT/"
-        "SIGTERM (neutral setpoints first). Exit 0 ok, 2 bad config/option, 3 no vehicle, "
-        "4 link cannot be opened.",
+        "SIGTERM (neutral setpoints first); SIGUSR1 is the operator's resume after a disarm "
+        "(docs/operator.md). Exit 0 ok, 2 bad config/option, 3 no vehicle, 4 link cannot be "
+        "opened or lost, 130 interrupted while starting.",
     )
     p.add_argument(
         "--connect",
@@ -95,6 +107,9 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _apply(cfg: Any, args: argparse.Namespace) -> Any:
+    from asvpilot.config import ConfigError
+    from asvpilot.link.url import LinkUrlError, parse_link_url
+
     link, control, safety, log, enc = cfg.link, cfg.control, cfg.safety, cfg.log, cfg.encoder
     if args.connect is not None:
         try:
@@ -115,7 +130,7 @@ def _apply(cfg: Any, args: argparse.Namespace) -> Any:
     if args.schedule is not None:
         control = dataclasses.replace(control, schedule=args.schedule)
     if args.rate is not None:
-        if not 0 < args.rate <= 1000:
+        if not (math.isfinite(args.rate) and 0 < args.rate <= 1000):
             raise ConfigError("command line", "--rate", "a rate in (0, 1000] Hz", args.rate)
         control = dataclasses.replace(control, rate_hz=args.rate)
     if args.encoder is not None:
@@ -130,8 +145,10 @@ def _apply(cfg: Any, args: argparse.Namespace) -> Any:
         log = dataclasses.replace(log, run_dir=None)
     duration = cfg.duration
     if args.duration is not None:
-        if not args.duration > 0:
-            raise ConfigError("command line", "--duration", "a number > 0", args.duration)
+        if not (math.isfinite(args.duration) and args.duration > 0):
+            raise ConfigError(
+                "command line", "--duration", "a finite number of seconds > 0", args.duration
+            )
         duration = args.duration
     return dataclasses.replace(
         cfg, link=link, control=control, safety=safety, log=log, encoder=enc, duration=duration
@@ -235,17 +252,30 @@ def _print_summary(svc: Any) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
-    err = Console(stderr=True)
     try:
-        from asvpilot.service.config import load_service_config
+        return _main(argv)
+    except KeyboardInterrupt:  # Ctrl-C before the service installed its signal handlers
+        _error("interrupted while starting; nothing was sent")
+        return EXIT_INTERRUPTED
 
+
+def _main(argv: list[str] | None) -> int:
+    args = _parser().parse_args(argv)
+    from asvpilot.config import ConfigError
+    from asvpilot.link.codec import SigningKeyError
+    from asvpilot.link.url import LinkUrlError
+    from asvpilot.service.config import load_service_config
+
+    try:
         cfg = _apply(load_service_config(args.config), args)
-        console = Console(log_path=False)
-        dashboard = console.is_terminal and not args.no_dashboard
-        return asyncio.run(_run(cfg, dashboard))
     except (ConfigError, SigningKeyError, LinkUrlError) as exc:
-        err.print(f"[red]error:[/red] {escape(str(exc))}", highlight=False)
+        _error(" ".join(str(exc).split()))
+        return EXIT_USAGE
+    dashboard = sys.stdout.isatty() and not args.no_dashboard
+    try:
+        return asyncio.run(_run(cfg, dashboard))
+    except (ConfigError, SigningKeyError, LinkUrlError) as exc:  # e.g. the key, read at start
+        _error(" ".join(str(exc).split()))
         return EXIT_USAGE
 
 

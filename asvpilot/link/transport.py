@@ -38,6 +38,7 @@ __all__ = [
 ]
 
 MAX_BUFFER_BYTES = 64 * 1024
+CONNECT_TIMEOUT_S = 5.0
 
 
 def _link_error(url: LinkUrl, action: str, exc: OSError) -> LinkError:
@@ -144,7 +145,12 @@ def _write(w: asyncio.StreamWriter, data: bytes, limit: int) -> bool:
 
 
 class TcpClientTransport(Transport):
-    """``tcp:HOST:PORT``: connect, and reconnect every second while the peer is away."""
+    """``tcp:HOST:PORT``: connect, and reconnect every second while the peer is away.
+
+    The first connection is made in :meth:`start`: a refused connection, an unknown host or no
+    answer within ``CONNECT_TIMEOUT_S`` is a :class:`LinkError` at once ("connection
+    refused"), not a silent retry loop. Once connected, a lost server is reconnected.
+    """
 
     def __init__(self, url: LinkUrl, on_data: OnData) -> None:
         super().__init__(str(url), on_data)
@@ -154,15 +160,33 @@ class TcpClientTransport(Transport):
         self.max_buffer_bytes = MAX_BUFFER_BYTES
 
     async def start(self) -> None:
-        self._task = asyncio.create_task(self._run())
+        u = self.url
+        try:
+            conn = await asyncio.wait_for(
+                asyncio.open_connection(u.host, u.port), CONNECT_TIMEOUT_S
+            )
+        except TimeoutError:
+            raise LinkError(
+                errno.ETIMEDOUT, f"{u}: cannot connect: no answer in {CONNECT_TIMEOUT_S:g} s"
+            ) from None
+        except OSError as exc:
+            if exc.errno == errno.ECONNREFUSED:
+                raise LinkError(
+                    exc.errno, f"{u}: connection refused (is anything listening on port {u.port}?)"
+                ) from None
+            raise _link_error(u, "cannot connect", exc) from None
+        self._task = asyncio.create_task(self._run(conn))
 
-    async def _run(self) -> None:
+    async def _run(self, conn: tuple[asyncio.StreamReader, asyncio.StreamWriter] | None) -> None:
         while True:
-            try:
-                reader, writer = await asyncio.open_connection(self.url.host, self.url.port)
-            except OSError:
-                await asyncio.sleep(1.0)
-                continue
+            if conn is None:
+                try:
+                    conn = await asyncio.open_connection(self.url.host, self.url.port)
+                except OSError:
+                    await asyncio.sleep(1.0)
+                    continue
+            reader, writer = conn
+            conn = None
             self._writer = writer
             try:
                 await _pump(reader, self.on_data, "server")

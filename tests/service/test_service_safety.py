@@ -4,6 +4,7 @@ neutral setpoints, foreign sysid ignored, SIGTERM sends neutral before exiting."
 from __future__ import annotations
 
 import json
+import signal
 import time
 from pathlib import Path
 
@@ -74,9 +75,15 @@ def test_failsafes_and_sigterm(tmp_path: Path) -> None:
         t_dis = time.monotonic()
         veh.armed = False
         assert _wait_for(lambda: any(neutral(m) for _, m in veh.overrides(t_dis)), 2.0)
+        # the operator re-arms from the GCS: the latch holds (nothing on the link clears it)
         t_arm = time.monotonic()
         veh.armed = True
-        assert _wait_for(lambda: any(not neutral(m) for _, m in veh.overrides(t_arm)), 3.0)
+        time.sleep(1.5)
+        assert all(neutral(m) for _, m in veh.overrides(t_arm))
+        # ... until the operator's local action: SIGUSR1 to the service
+        t_resume = time.monotonic()
+        svc.proc.send_signal(signal.SIGUSR1)
+        assert _wait_for(lambda: any(not neutral(m) for _, m in veh.overrides(t_resume)), 3.0)
 
         # SIGTERM: the last thing the vehicle hears is a neutral setpoint
         assert svc.stop() == 0, svc.errors
@@ -90,7 +97,8 @@ def test_failsafes_and_sigterm(tmp_path: Path) -> None:
             svc.stop()
     out = svc.output
     assert "tracking -> failsafe: pose stale" in out
-    assert "tracking -> failsafe: vehicle disarmed" in out
+    assert "tracking -> failsafe: vehicle disarmed by the operator: latched" in out
+    assert "operator resume (SIGUSR1): disarm latch cleared" in out
     assert "failsafe -> tracking: cause cleared" in out
     (run,) = list((tmp_path / "runs").iterdir())
     m = json.loads((run / "metrics.json").read_text())["nn"]["service"]
