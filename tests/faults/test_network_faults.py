@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import signal
 import time
 from pathlib import Path
 
@@ -94,6 +95,10 @@ def test_corruption_garbage_and_foreign_traffic(tmp_path: Path) -> None:
 
 
 def test_sitl_restart_mid_run(tmp_path: Path) -> None:
+    """The SITL is killed and restarted (new boot time, sequence numbers reset): the service
+    fails safe, sees the reboot, and does not re-arm (one arming attempt per run, issue 17);
+    the operator's SIGUSR1 allows one more attempt and tracking resumes, without a restart
+    of the service."""
     from ..sitl.helpers import Sitl
 
     def restart(ctx: dict) -> None:  # type: ignore[type-arg]
@@ -106,6 +111,8 @@ def test_sitl_restart_mid_run(tmp_path: Path) -> None:
             ["--config", str(SCENARIO), "--out", f"udpout:127.0.0.1:{ctx['vehicle_port']}"]
         )
         ctx["sitl"].wait_ready()
+        time.sleep(4.0)  # the service must not arm it by itself
+        ctx["service"].proc.send_signal(signal.SIGUSR1)
 
     res = run_loop(tmp_path, 25.0, [], during=restart)
     assert res.rc == 0, res.service_out[-2000:]
@@ -114,4 +121,8 @@ def test_sitl_restart_mid_run(tmp_path: Path) -> None:
     assert ("tracking", "failsafe") in kinds
     i = kinds.index(("tracking", "failsafe"))
     assert ("failsafe", "tracking") in kinds[i:]  # resumed without restarting the service
+    out = res.service_out
+    rebooted = out.index("vehicle rebooted")
+    resume = out.index("operator resume (SIGUSR1)")
+    assert rebooted < resume < out.index("failsafe -> tracking", rebooted)
     assert res.metrics["service"]["steps"] > 0.8 * 25 * 50

@@ -352,6 +352,24 @@ def test_a_second_clock_on_the_pose_streams_is_a_failsafe_within_one_stale_timeo
     assert all(_neutral(m) for _, m in _overrides(run, fs[0][0]))
 
 
+def test_an_interleaved_pose_stream_with_a_plausible_clock_is_a_failsafe() -> None:
+    """A second pose stream whose clock never goes back (genuine + 10 ms) but whose position
+    is 5 m off: the values go back and forth, whatever the clocks and sequence numbers."""
+    run, script = _armed_run()
+
+    def fake(t: float) -> list[Any]:  # right after every genuine pose (50 Hz)
+        if round(t * 1000) % 20 == 1:
+            ms = round(t * 1000) + 9
+            return [lp(ms, 6.0, -2.0), att(ms)]
+        return []
+
+    drive(run, script, 2.0, 3.0, extra=fake)
+    fs = [tr for tr in run.transitions() if tr[2] == "failsafe"]
+    assert fs and fs[0][0] - 2.0 <= run.core.cfg.safety.stale_timeout_s
+    assert "conflicting pose sources" in fs[0][3]
+    assert all(abs(r[1] - 6.0) > 1.0 for r in run.rows)  # never tracked the fake position
+
+
 def test_heartbeats_that_do_not_describe_a_vehicle_are_ignored() -> None:
     run, script = _armed_run()
 
