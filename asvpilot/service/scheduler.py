@@ -264,10 +264,11 @@ class DeadlineScheduler:
     # ---------------------------------------------------------------- sleep / hybrid
     async def _run_sleep(self) -> None:
         self.grid.start(time.monotonic())
+        spin = self.method == "hybrid"  # picked once, not per tick
         while True:
             deadline = self.grid.deadline()
             now = time.monotonic()
-            if self.method == "hybrid":
+            if spin:
                 wait = deadline - now - self.spin_margin
                 if wait > 0:
                     await asyncio.sleep(wait)

@@ -207,6 +207,7 @@ class Tracker:
             else WallClock(self.period)
         )
         self.segments = Segments(self.period, cfg.log.converged_m, cfg.log.ss_start_s)
+        self.relative_start = cfg.control.trajectory_start == "relative"
         self.used_version = -1
         self.steps = 0
         self.gaps = 0
@@ -220,7 +221,7 @@ class Tracker:
         """Open a segment; with ``fresh`` the trajectory starts again (relative: at the pose)."""
         if fresh:
             self.clock.start(now, state.time_ms)
-            if self.cfg.control.trajectory_start == "relative":
+            if self.relative_start:
                 (x, y, psi), _ = state.eta_nu()
                 ref0 = self.base_trajectory.reference(0.0)
                 dpsi = wrap_pi(psi - ref0.psi_d)
