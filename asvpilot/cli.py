@@ -199,24 +199,10 @@ def _print_summary(svc: Any) -> None:
     lat = s["service"]["lateness_ms"]
     lines = [f"asvpilot summary: {s['service']['steps']} control steps"]
     if "peak_error_norm" in s:
-        seg = f"segment {s.get('segment', 1)} of {s['service'].get('segments', 1)}: "
-        conv = s.get("time_to_converge_s")
-        lines.append(
-            "  "
-            + seg
-            + (
-                f"converged (error norm (41) <= {svc.cfg.log.converged_m:g} m) after {conv:.1f} s"
-                if conv is not None
-                else f"not converged to {svc.cfg.log.converged_m:g} m in {s['duration_s']:.1f} s"
-            )
-            + f", peak {s['peak_error_norm']:.3f}, IAE {s['iae']:.2f}"
-        )
-        if s.get("rms_error_norm_ss") is not None:
-            lines.append(
-                f"  steady state {s['ss_window'][0]:.1f}-{s['ss_window'][1]:.1f} s: error norm "
-                f"RMS {s['rms_error_norm_ss']:.4f}, max {s['max_error_norm_ss']:.4f}; max |tau| "
-                f"{', '.join(f'{x:.2f}' for x in s['max_abs_tau'])}"
-            )
+        from asvpilot.runlog import summary_lines
+
+        seg = {**s, "segments": s["service"].get("segments", 1)}
+        lines += summary_lines(seg, controller=svc.cfg.control.controller.name)
     if lat:
         lines.append(
             f"  loop lateness p50/p99 {lat['p50']:.3f}/{lat['p99']:.3f} ms, "

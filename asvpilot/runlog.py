@@ -30,6 +30,7 @@ __all__ = [
     "TlogWriter",
     "error_norm",
     "run_row",
+    "summary_lines",
     "summary_metrics",
     "write_metrics",
 ]
@@ -116,40 +117,81 @@ def _total_variation_rate(t: np.ndarray, tau: np.ndarray) -> np.ndarray:
     return tv
 
 
+#: How long the error norm must stay within the band before a segment counts as converged.
+CONVERGED_HOLD_S = 5.0
+
+
+class _Window:
+    """Running figures of the error norm and the applied tau over a window of rows."""
+
+    def __init__(self, t0: float) -> None:
+        self.t0 = t0
+        self.t_last = t0
+        self.n = 0
+        self.sq = 0.0
+        self.max = 0.0
+        self.tau_prev: list[float] | None = None
+        self.tv = [0.0, 0.0, 0.0]
+        self.tau_sq = [0.0, 0.0, 0.0]
+
+    def add(self, t: float, en: float, tau: list[float]) -> None:
+        self.t_last = t
+        self.n += 1
+        self.sq += en * en
+        self.max = max(self.max, en)
+        for i in range(3):
+            self.tau_sq[i] += tau[i] * tau[i]
+            if self.tau_prev is not None:
+                self.tv[i] += abs(tau[i] - self.tau_prev[i])
+        self.tau_prev = tau
+
+
 class RunningMetrics:
     """The figures of :func:`summary_metrics` for one tracking segment, accumulated row by
     row in constant memory, with convergence reported apart from steady state.
 
-    Steady-state rule: the window starts at ``ss_start_s`` (trajectory time) when it is
-    given, else when the error norm (41) first falls to ``converged_m`` or below (the end of
-    the convergence transient, reported as ``time_to_converge_s``); it ends at the last row.
-    A segment that never converges has no steady-state figures (None).
+    Convergence: the segment has converged at time t_c when the error norm (41) is
+    ``<= converged_m`` at t_c and **stays** there for at least ``hold_s`` (trajectory time);
+    ``time_to_converge_s`` is t_c from the segment's start. An error that dips into the band
+    and leaves it again before ``hold_s`` is a transient, not convergence.
+
+    Steady-state window: from ``ss_start_s`` (trajectory time) when it is given, else from
+    t_c; it ends at the last row. A segment that never converged (and has no ``ss_start_s``)
+    has no steady-state figures (None), never a transient passed off as steady state.
     """
 
-    def __init__(self, dt: float, *, converged_m: float = 0.1, ss_start_s: float | None = None):
+    def __init__(
+        self,
+        dt: float,
+        *,
+        converged_m: float = 0.1,
+        ss_start_s: float | None = None,
+        hold_s: float = CONVERGED_HOLD_S,
+    ):
         self.dt = dt
         self.converged_m = converged_m
         self.ss_start_s = ss_start_s
+        self.hold_s = hold_s
         self.rows = 0
         self.t_first = math.nan
         self.t_last = math.nan
         self.t_converged: float | None = None
-        self.ss_t0: float | None = None
-        self.ss_n = 0
-        self.ss_sq = 0.0
-        self.ss_max = 0.0
         self.peak = 0.0
         self.iae = 0.0
         self._prev_en: float | None = None
         self.max_abs_tau = [0.0, 0.0, 0.0]
-        # control effort over the steady-state window (as summary_metrics' tau_tv, tau_rms)
-        self._ss_tau_prev: list[float] | None = None
-        self._ss_tv = [0.0, 0.0, 0.0]
-        self._ss_tau_sq = [0.0, 0.0, 0.0]
+        self._ss: _Window | None = None  # the steady-state window, once it has started
+        self._inside: _Window | None = None  # since the error last entered the band
+        self.longest_inside_s = 0.0
+
+    @property
+    def ss_t0(self) -> float | None:
+        return None if self._ss is None else self._ss.t0
 
     def add(self, row: Sequence[float]) -> None:
         t = row[0]
         en = math.sqrt(row[_E[0]] ** 2 + row[_E[1]] ** 2 + row[_E[2]] ** 2)
+        tau = [row[c] for c in _TAU]
         if self.rows == 0:
             self.t_first = t
         self.rows += 1
@@ -158,55 +200,100 @@ class RunningMetrics:
             self.iae += self._prev_en * self.dt
         self._prev_en = en
         self.peak = max(self.peak, en)
-        for i, c in enumerate(_TAU):
-            self.max_abs_tau[i] = max(self.max_abs_tau[i], abs(row[c]))
-        if self.t_converged is None and en <= self.converged_m:
-            self.t_converged = t
-        if self.ss_t0 is None:
-            if self.ss_start_s is not None:
-                if t >= self.ss_start_s - 1e-9:
-                    self.ss_t0 = t
-            elif self.t_converged is not None:
-                self.ss_t0 = t
-        if self.ss_t0 is not None:
-            self.ss_n += 1
-            self.ss_sq += en * en
-            self.ss_max = max(self.ss_max, en)
-            tau = [row[c] for c in _TAU]
-            for i in range(3):
-                self._ss_tau_sq[i] += tau[i] * tau[i]
-                if self._ss_tau_prev is not None:
-                    self._ss_tv[i] += abs(tau[i] - self._ss_tau_prev[i])
-            self._ss_tau_prev = tau
-
-    def _tau_tv(self) -> list[float]:
-        span = self.t_last - self.ss_t0 if self.ss_t0 is not None else 0.0
-        return [x / span for x in self._ss_tv] if span > 0.0 else [0.0, 0.0, 0.0]
+        for i in range(3):
+            self.max_abs_tau[i] = max(self.max_abs_tau[i], abs(tau[i]))
+        if self.ss_start_s is not None and self._ss is None and t >= self.ss_start_s - 1e-9:
+            self._ss = _Window(t)
+        if self._ss is not None:
+            self._ss.add(t, en, tau)
+        if self.t_converged is not None:
+            return
+        # convergence candidate: the rows since the error entered the band, kept as a
+        # window so that, once it has held for hold_s, it becomes the steady state
+        if en <= self.converged_m:
+            if self._inside is None:
+                self._inside = _Window(t)
+            self._inside.add(t, en, tau)
+            held = t - self._inside.t0
+            self.longest_inside_s = max(self.longest_inside_s, held)
+            if held >= self.hold_s - 1e-9:
+                self.t_converged = self._inside.t0
+                if self._ss is None:
+                    self._ss = self._inside
+                self._inside = None
+        else:
+            self._inside = None
 
     def result(self) -> dict[str, Any]:
         """Same keys as :func:`summary_metrics`, plus convergence and the window used."""
-        ss = self.ss_n > 0
+        w = self._ss
+        ss = w is not None and w.n > 0
+        span = w.t_last - w.t0 if w is not None else 0.0
         return {
-            "rms_error_norm_ss": math.sqrt(self.ss_sq / self.ss_n) if ss else None,
-            "max_error_norm_ss": self.ss_max if ss else None,
+            "rms_error_norm_ss": math.sqrt(w.sq / w.n) if w is not None and ss else None,
+            "max_error_norm_ss": w.max if w is not None and ss else None,
             "peak_error_norm": self.peak,
             "iae": self.iae,
             "max_abs_tau": list(self.max_abs_tau),
-            "ss_window": [self.ss_t0, self.t_last] if ss else None,
-            "tau_tv": self._tau_tv() if ss else None,
-            "tau_rms": [math.sqrt(x / self.ss_n) for x in self._ss_tau_sq] if ss else None,
+            "ss_window": [w.t0, w.t_last] if w is not None and ss else None,
+            "tau_tv": (
+                ([x / span for x in w.tv] if span > 0.0 else [0.0, 0.0, 0.0])
+                if w is not None and ss
+                else None
+            ),
+            "tau_rms": [math.sqrt(x / w.n) for x in w.tau_sq] if w is not None and ss else None,
             "ss_rule": (
                 f"from t = {self.ss_start_s:g} s"
                 if self.ss_start_s is not None
-                else f"from the first error norm <= {self.converged_m:g} m"
+                else f"from when the error norm stayed <= {self.converged_m:g} m for "
+                f"{self.hold_s:g} s"
             ),
+            "converged_m": self.converged_m,
+            "converged_hold_s": self.hold_s,
             "time_to_converge_s": (
                 None if self.t_converged is None else self.t_converged - self.t_first
             ),
             "converged": self.t_converged is not None,
+            "longest_within_s": (
+                self.hold_s if self.t_converged is not None else self.longest_inside_s
+            ),
             "steps": self.rows,
             "duration_s": 0.0 if self.rows == 0 else self.t_last - self.t_first,
         }
+
+
+#: Units of the summary figures (error norm (41) mixes m and rad, like the paper's).
+_TAU_UNITS = ("N", "N", "N m")
+
+
+def summary_lines(s: dict[str, Any], *, controller: str) -> list[str]:
+    """The end-of-run summary of one segment's :meth:`RunningMetrics.result` (plus
+    ``segment`` / ``segments``), with units and the controller's name."""
+    band, hold = s.get("converged_m", 0.1), s.get("converged_hold_s", CONVERGED_HOLD_S)
+    seg = f"segment {s.get('segment', 1)} of {s.get('segments', 1)}, controller {controller}: "
+    conv = s.get("time_to_converge_s")
+    if conv is not None:
+        head = (
+            f"converged after {conv:.1f} s (error norm (41) stayed <= {band:g} m for "
+            f"{hold:g} s)"
+        )
+    else:
+        head = (
+            f"not converged in {s['duration_s']:.1f} s (error norm (41) within {band:g} m "
+            f"for at most {s.get('longest_within_s', 0.0):.1f} s of the {hold:g} s required)"
+        )
+    lines = [
+        "  " + seg + head,
+        f"  peak error norm {s['peak_error_norm']:.3f} m, IAE {s['iae']:.2f} m s, max |tau| "
+        + ", ".join(f"{x:.2f} {u}" for x, u in zip(s["max_abs_tau"], _TAU_UNITS, strict=True)),
+    ]
+    if s.get("rms_error_norm_ss") is not None:
+        w = s["ss_window"]
+        lines.append(
+            f"  steady state {w[0]:.1f}-{w[1]:.1f} s ({s['ss_rule']}): error norm RMS "
+            f"{s['rms_error_norm_ss']:.4f} m, max {s['max_error_norm_ss']:.4f} m"
+        )
+    return lines
 
 
 def _disable(log: Any, exc: OSError, what: str) -> None:

@@ -37,7 +37,8 @@ def test_demo_runs_and_summarises(tmp_path: Path) -> None:
     assert "state ready -> tracking" in out and "duration 6 s of tracking reached" in out
     assert "asvpilot summary:" in out and "segment 1 of 1:" in out
     # 6 s from 17.8 m off is convergence only: said so, no steady-state figure pretended
-    assert "not converged to 0.1 m in 6.0 s" in out and "steady state" not in out
+    assert "not converged in 6.0 s" in out and "steady state" not in out
+    assert "controller nn" in out
     (run,) = list(tmp_path.iterdir())
     assert {p.name for p in run.iterdir()} == {"service.csv", "traffic.tlog", "metrics.json"}
     rows = (run / "service.csv").read_text().splitlines()

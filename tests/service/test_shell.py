@@ -183,13 +183,15 @@ def test_running_metrics_equal_the_offline_metrics_on_the_same_window() -> None:
         data[:, COLUMNS.index(c)] = s * decay + 0.01 * rng.standard_normal(n)
     for c in ("tau_u", "tau_v", "tau_r"):
         data[:, COLUMNS.index(c)] = rng.uniform(-8, 8, n)
-    rm = RunningMetrics(dt, converged_m=0.1)
+    rm = RunningMetrics(dt, converged_m=0.1, hold_s=2.0)
     for row in data:
         rm.add(tuple(row))
     res = rm.result()
     t_conv = res["time_to_converge_s"]
     en = np.sqrt(sum(data[:, COLUMNS.index(c)] ** 2 for c in ("e_x", "e_y", "e_psi")))
-    assert t_conv == pytest.approx(t[np.argmax(en <= 0.1)])  # first time at 0.1 m
+    hold_n = round(2.0 / dt)  # the first row from which 2 s of rows all lie in the band
+    first = next(i for i in range(n - hold_n) if (en[i : i + hold_n + 1] <= 0.1).all())
+    assert t_conv == pytest.approx(t[first])
     off = summary_metrics(data, dt, (t_conv, t[-1]))
     for key in ("rms_error_norm_ss", "max_error_norm_ss", "peak_error_norm", "iae"):
         assert res[key] == pytest.approx(off[key], rel=1e-12)
