@@ -14,6 +14,13 @@ disturbance). Only samples whose command has been constant for ``settle`` second
 (``curve_quadratic``, ``reverse_ratio``): those two are found by a grid search refined twice,
 ``force_max`` per axis by least squares at each grid point; the best fit is written as the
 service's ``encoder.allocation`` section.
+
+What cannot be identified is refused (:class:`NotIdentifiable`, exit 2, nothing written):
+too few settled samples, an axis without enough excitation (RMS command < 0.1, fewer than 3
+command levels, or no samples of one sign: the reverse ratio needs both), commands on two
+axes that move together (condition number of their normalised Gram matrix > 100), a hull
+that felt no force, or a residual that is zero (states that are not a boat's response, e.g.
+synthesised from the model) or larger than half the force on any axis.
 """
 
 from __future__ import annotations
@@ -29,12 +36,14 @@ from typing import Any
 import numpy as np
 
 from asvpilot.allocation import FRAMES, AllocationConfig, expo_inverse
+from asvpilot.cliargs import OneLineParser
 from asvpilot.frames import earth_to_body
-from asvpilot.model import ModelConfig, VesselParams, build_params
+from asvpilot.model import PARAMETER_SETS, ModelConfig, VesselParams, build_params
 
 __all__ = [
     "CalibrationData",
     "CalibrationResult",
+    "NotIdentifiable",
     "excitation_sequence",
     "fit",
     "main",
@@ -42,6 +51,21 @@ __all__ = [
 ]
 
 Vec3 = tuple[float, float, float]
+
+#: Refusal thresholds (see the module docstring).
+MIN_SETTLED = 20
+MIN_COMMAND_RMS = 0.1
+MIN_LEVELS = 3
+MIN_SIGN_FRACTION = 0.05
+MAX_CONDITION = 100.0
+MIN_FORCE_N = 1e-3
+MIN_RELATIVE_RESIDUAL = 1e-6
+MAX_RELATIVE_RESIDUAL = 0.5
+_AXES = ("surge", "sway", "yaw")
+
+
+class NotIdentifiable(ValueError):
+    """The log does not determine the thrust mapping; the message says why."""
 
 
 @dataclass(frozen=True)
@@ -126,7 +150,10 @@ def read_tlog(path: str | Path, rc_channels: tuple[int, int, int] = (3, 4, 1)) -
             rows.append((last_ms / 1000.0, *cmd, u, v, m.yawspeed, age))
     a = np.array(rows, dtype=float).reshape(-1, 8)
     if len(a) < 10:
-        raise ValueError(f"{path}: too few state samples with commands ({len(a)})")
+        raise NotIdentifiable(
+            f"too few state samples ({len(a)}): the log needs the vehicle's "
+            "LOCAL_POSITION_NED and ATTITUDE and the RC_CHANNELS_OVERRIDE sent to it"
+        )
     t = a[:, 0]
     nu = a[:, 4:7]
     nu_dot = np.gradient(nu, t, axis=0)
@@ -182,11 +209,23 @@ def fit(
     """Least-squares thrust mapping (see the module docstring)."""
     keep = data.age >= settle_s
     keep[0] = keep[-1] = False
-    if keep.sum() < 20:
-        raise ValueError(f"only {int(keep.sum())} settled samples: longer holds or run needed")
+    if keep.sum() < MIN_SETTLED:
+        raise NotIdentifiable(
+            f"only {int(keep.sum())} samples with a command held for {settle_s:g} s (at least "
+            f"{MIN_SETTLED} needed): record an excitation run (tools/excite.py, "
+            "piecewise-constant commands), not a tracking run"
+        )
     tau = hull_force(params, data.nu[keep], data.nu_dot[keep])
     ch = data.channels[keep]
-    scale = np.sqrt(np.mean(tau**2, axis=0)) + 1e-9
+    _check_excitation(ch)
+    force_rms = np.sqrt(np.mean(tau**2, axis=0))
+    if np.any(force_rms < MIN_FORCE_N):
+        axis = _AXES[int(np.argmin(force_rms))]
+        raise NotIdentifiable(
+            f"the hull felt no {axis} force (RMS {float(np.min(force_rms)):.2g}): the states do "
+            "not respond to the commands (vehicle disarmed, not in MANUAL, or overrides refused?)"
+        )
+    scale = force_rms
 
     def solve(a: float, r: float) -> tuple[float, np.ndarray, np.ndarray]:
         g = _basis(ch, frame_type, thst_expo, a, r)
@@ -209,6 +248,26 @@ def fit(
         lo_r, hi_r = max(0.05, best[2] - dr), best[2] + dr
     _, a, r = best
     _, f, res = solve(a, r)
+    rms = np.sqrt(np.mean(res**2, axis=0))
+    rel = rms / force_rms
+    if np.all(rel < MIN_RELATIVE_RESIDUAL):
+        raise NotIdentifiable(
+            "the fit is exact (residual 0): the states are not a real boat's response "
+            "(synthesised from the model?); nothing to calibrate against"
+        )
+    worst = int(np.argmax(rel))
+    if rel[worst] > MAX_RELATIVE_RESIDUAL:
+        raise NotIdentifiable(
+            f"the {_AXES[worst]} residual is {100 * rel[worst]:.0f} % of the force (at most "
+            f"{100 * MAX_RELATIVE_RESIDUAL:.0f} %): the model does not explain the log "
+            "(wrong --model, --frame-type or --rc-channels, or disturbances during the run)"
+        )
+    if not np.all(f > 0):
+        axis = _AXES[int(np.argmin(f))]
+        raise NotIdentifiable(
+            f"the fitted {axis} force at full command is {float(np.min(f)):.3g} (not > 0): the "
+            "commands and the motion disagree (wrong --rc-channels or --frame-type?)"
+        )
     cfg = AllocationConfig(
         frame_type=frame_type,
         thst_expo=thst_expo,
@@ -216,12 +275,35 @@ def fit(
         curve_quadratic=a,
         reverse_ratio=r,
     )
-    rms = np.sqrt(np.mean(res**2, axis=0))
     return CalibrationResult(cfg, (float(rms[0]), float(rms[1]), float(rms[2])), int(keep.sum()))
 
 
+def _check_excitation(ch: np.ndarray) -> None:
+    """Refuse commands that cannot determine force_max, the curve and the reverse ratio."""
+    for i, axis in enumerate(_AXES):
+        c = ch[:, i]
+        rms = float(np.sqrt(np.mean(c**2)))
+        levels = len(np.unique(np.round(c, 3)))
+        neg, pos = float(np.mean(c < -1e-3)), float(np.mean(c > 1e-3))
+        if rms < MIN_COMMAND_RMS or levels < MIN_LEVELS or min(neg, pos) < MIN_SIGN_FRACTION:
+            raise NotIdentifiable(
+                f"too little {axis} excitation (command RMS {rms:.2f}, {levels} level(s), "
+                f"{100 * neg:.0f} % negative, {100 * pos:.0f} % positive; needed RMS >= "
+                f"{MIN_COMMAND_RMS:g}, >= {MIN_LEVELS} levels, >= "
+                f"{100 * MIN_SIGN_FRACTION:.0f} % of each sign)"
+            )
+    gram = ch.T @ ch
+    d = np.sqrt(np.diag(gram))
+    cond = float(np.linalg.cond(gram / np.outer(d, d)))
+    if not cond <= MAX_CONDITION:
+        raise NotIdentifiable(
+            f"poorly conditioned: the axes' commands move together (condition number "
+            f"{cond:.3g} > {MAX_CONDITION:g}); excite each axis independently"
+        )
+
+
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(
+    ap = OneLineParser(
         prog="asvpilot-calibrate", description="thrust mapping of an omni boat from a tlog"
     )
     ap.add_argument("tlog", help="excitation run (service traffic.tlog or equivalent)")
@@ -234,6 +316,10 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--out", help="write the encoder.allocation section here (else stdout)")
     args = ap.parse_args(argv)
+    bad = _bad_argument(args)
+    if bad:
+        print(f"error: {bad}", file=sys.stderr)
+        return 2
     try:
         params = build_params(ModelConfig(parameters=args.model))
         data = read_tlog(args.tlog, tuple(args.rc_channels))
@@ -244,14 +330,43 @@ def main(argv: list[str] | None = None) -> int:
             thst_expo=args.thst_expo,
             settle_s=args.settle,
         )
-    except (OSError, ValueError, KeyError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
+    except OSError as exc:
+        print(f"error: {args.tlog}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except (ValueError, KeyError) as exc:
+        text = str(exc).strip("'\"")
+        print(f"error: {args.tlog}: {text}", file=sys.stderr)
         return 2
     text = res.yaml()
     if args.out:
-        Path(args.out).write_text(text)
+        try:
+            Path(args.out).write_text(text)
+        except OSError as exc:
+            print(f"error: --out {args.out}: {exc.strerror or exc}", file=sys.stderr)
+            return 2
     print(text, end="")
     return 0
+
+
+def _bad_argument(args: argparse.Namespace) -> str:
+    """What is wrong with the command line, before anything is read ('' when nothing)."""
+    path = Path(args.tlog)
+    if not path.exists():
+        return f"{args.tlog}: no such file"
+    if not path.is_file():
+        return f"{args.tlog}: not a file (a .tlog of the excitation run)"
+    if args.model not in PARAMETER_SETS:
+        return f"--model: one of {', '.join(sorted(PARAMETER_SETS))}, got {args.model!r}"
+    if args.frame_type not in FRAMES:
+        return f"--frame-type: one of {sorted(FRAMES)} (an omni FRAME_TYPE), got {args.frame_type}"
+    if not (math.isfinite(args.thst_expo) and -1.0 <= args.thst_expo <= 1.0):
+        return f"--thst-expo: a number in [-1, 1] (MOT_THST_EXPO), got {args.thst_expo}"
+    if not (math.isfinite(args.settle) and args.settle >= 0.0):
+        return f"--settle: a number of seconds >= 0, got {args.settle}"
+    chans = list(args.rc_channels)
+    if not all(1 <= c <= 18 for c in chans) or len(set(chans)) != 3:
+        return f"--rc-channels: three different channels 1-18, got {' '.join(map(str, chans))}"
+    return ""
 
 
 if __name__ == "__main__":
