@@ -210,7 +210,8 @@ def _print_summary(svc: Any) -> None:
         )
     sv = s["service"]
     lines.append(
-        f"  rx {sv['rx_packets']} packets, malformed {sv['rx_malformed']}, lost "
+        f"  rx {sv['rx_packets']} packets, malformed {sv['rx_malformed']}, plain text "
+        f"{sv.get('rx_text', 0)}, lost "
         f"{sv['rx_lost']}, rejected {sum(sv['rejected'].values())}; "
         f"cpu {sv['cpu_s']:.2f} s"
     )

@@ -92,6 +92,16 @@ def _warn_stderr(text: str) -> None:
     print(text, file=sys.stderr, flush=True)
 
 
+#: How much of the latest plain-text run is kept (bounded: the link is hostile).
+TEXT_KEEP = 40
+_TEXT_BYTES = frozenset(range(0x20, 0x7F)) | {0x09, 0x0A, 0x0D}
+
+
+def _is_text(data: bytes) -> bool:
+    """Printable ASCII (and tab / CR / LF) only: what a console line looks like."""
+    return bool(data) and all(b in _TEXT_BYTES for b in data)
+
+
 @dataclass
 class LinkCounters:
     """What crossed one link."""
@@ -99,6 +109,13 @@ class LinkCounters:
     rx_bytes: int = 0
     rx_packets: int = 0
     rx_malformed: int = 0
+    """Corrupted or impossible frames, and non-text bytes outside frames."""
+    rx_text: int = 0
+    """Runs of plain printable text between frames (an autopilot's boot messages such as
+    ArduPilot's "Init Gyro**"): not corruption, counted apart."""
+    rx_text_bytes: int = 0
+    last_text: str = ""
+    """The latest such run, at most :data:`TEXT_KEEP` characters (for the operator)."""
     rx_lost: int = 0
     tx_packets: int = 0
     tx_bytes: int = 0
@@ -274,8 +291,15 @@ class MavCodec:
                         continue
                 break
             if m.get_type() == "BAD_DATA":
-                c.rx_malformed += 1
                 frame = bytes(m.data)
+                if m.reason == "Bad prefix" and _is_text(frame):
+                    c.rx_text += 1
+                    c.rx_text_bytes += len(frame)
+                    line = frame.decode("ascii").strip()
+                    if line:
+                        c.last_text = line[-TEXT_KEEP:]
+                    continue
+                c.rx_malformed += 1
                 if m.reason != "Bad prefix" and len(frame) > 1 and resyncs < 256:
                     rest = frame[1:] + bytes(mav.buf[mav.buf_index :])
                     self._reset_parser()

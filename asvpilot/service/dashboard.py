@@ -27,6 +27,7 @@ import os
 import signal
 import subprocess
 import sys
+import textwrap
 import threading
 import time
 from collections import deque
@@ -47,6 +48,8 @@ __all__ = ["DashboardProcess", "decode_line", "encode_frame", "encode_log", "ren
 #: Writes of at most this many bytes to a pipe are atomic (POSIX guarantees >= 512; Linux 4096).
 PIPE_ATOMIC = 4096
 LOG_LINE_MAX = 300
+#: A reason too long for the state's line wraps onto at most this many lines of its own.
+REASON_LINES = 3
 
 _STATE_STYLE = {
     "waiting-for-vehicle": "yellow",
@@ -130,21 +133,38 @@ def render(
     tall = height >= 30
     rej_total = sum(s.rejected.values()) if rejected_total is None else rejected_total
 
-    head = Table.grid(expand=True, padding=(0, 2))
-    head.add_column(no_wrap=True, overflow="ellipsis")
-    head.add_column(justify="right", no_wrap=True)
     state = Text(s.state.upper(), style=_STATE_STYLE.get(s.state, ""))
-    head.add_row(state + Text("  ") + Text(s.reason), f"tracking {s.tracking_s:7.1f} s")
-    head.add_row(
-        Text(f"vehicle {'ARMED' if s.armed else 'disarmed'}, {rover_mode_name(s.mode)}"),
-        f"steps {s.steps}  ||W|| {s.w_norm:.3f}",
-    )
+    right = f"tracking {s.tracking_s:7.1f} s"
+    steps = f"steps {s.steps}  ||W|| {s.w_norm:.3f}"
+    head = Table.grid(expand=True, padding=(0, 2))
+    head.add_column(no_wrap=True, overflow="ellipsis", ratio=1)
+    head.add_column(justify="right", no_wrap=True, min_width=max(len(right), len(steps)))
+    # the reason shares the state's line when it fits; a long one (a diagnosis hint) wraps
+    # onto lines of its own below, so that neither it nor the right column is cut
+    room = width - 4 - max(len(right), len(steps)) - 2 - len(state) - 2
+    long_reason = len(s.reason) > room
+    head.add_row(state if long_reason else state + Text("  ") + Text(s.reason), right)
+    vehicle = Text(f"vehicle {'ARMED' if s.armed else 'disarmed'}, {rover_mode_name(s.mode)}")
+    reason_lines: list[RenderableType] = []
+    if long_reason:
+        wrapped = textwrap.wrap(s.reason, width - 4, break_on_hyphens=False)
+        if len(wrapped) > REASON_LINES:  # bounded: never push the panel past the terminal
+            wrapped = wrapped[:REASON_LINES]
+            wrapped[-1] = wrapped[-1][: width - 6] + " …"
+        reason_lines += [Text(line, no_wrap=True) for line in wrapped]
+    tail = Table.grid(expand=True, padding=(0, 2))
+    tail.add_column(no_wrap=True, overflow="ellipsis", ratio=1)
+    tail.add_column(justify="right", no_wrap=True, min_width=max(len(right), len(steps)))
+    tail.add_row(vehicle, steps)
+    head_parts: list[RenderableType] = [head, *reason_lines, tail]
 
     def rate(m: str, short: str) -> str:
         return f"{short} {_f(s.rates.get(m, 0.0), '5.1f')} Hz {_f(s.ages.get(m), '5.2f')} s"
 
+    text = getattr(s, "rx_text", 0)
     counters = (
-        f"rx {s.rx_packets}  malformed {s.rx_malformed}  lost {s.rx_lost}  rejected {rej_total}"
+        f"rx {s.rx_packets}  malformed {s.rx_malformed}  text {text}  lost {s.rx_lost}  "
+        f"rejected {rej_total}"
     )
     link = Table.grid(padding=(0, 2))
     if wide:
@@ -196,7 +216,7 @@ def render(
         no_wrap=True,
         overflow="ellipsis",
     )
-    parts: list[RenderableType] = [head]
+    parts: list[RenderableType] = list(head_parts)
     if width >= 150:  # two columns: the control numbers left, the link right
         cols = Table.grid(padding=(0, 4))
         cols.add_column(min_width=70, no_wrap=True)

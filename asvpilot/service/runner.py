@@ -81,6 +81,9 @@ class Snapshot:
     segment: int = 0
     pose_age_p90_ms: float = math.nan
     disarm_latched: bool = False
+    rx_text: int = 0
+    """Plain-text runs on the link (an autopilot's boot messages), apart from malformed."""
+    last_text: str = ""
 
 
 class Service:
@@ -333,6 +336,8 @@ class Service:
             },
             rx_packets=c.rx_packets,
             rx_malformed=c.rx_malformed,
+            rx_text=c.rx_text,
+            last_text=c.last_text,
             rx_lost=c.rx_lost,
             rejected=self.rejected(),
             armed=core.armed,
@@ -374,7 +379,7 @@ class Service:
             f"asvpilot {s.state} ({s.reason}) pose={eta} err={err} "
             f"u=({s.tau_norm[0]:.2f}, {s.tau_norm[1]:.2f}, {s.tau_norm[2]:.2f}) "
             f"|W|={s.w_norm:.2f} lpn={s.rates['LOCAL_POSITION_NED']:.0f}Hz "
-            f"att={s.rates['ATTITUDE']:.0f}Hz rx={s.rx_packets} bad={s.rx_malformed} "
+            f"att={s.rates['ATTITUDE']:.0f}Hz rx={s.rx_packets} bad={s.rx_malformed} text={s.rx_text} "
             f"lost={s.rx_lost} rej={rej} late p50/p99={s.late_p50_ms:.2f}/"
             f"{s.late_p99_ms:.2f} ms missed={s.missed}"
         )
@@ -392,6 +397,8 @@ class Service:
             "faults": self.core.faults,
             "rx_packets": self.codec.counters.rx_packets,
             "rx_malformed": self.codec.counters.rx_malformed,
+            "rx_text": self.codec.counters.rx_text,
+            "last_text": self.codec.counters.last_text,
             "rx_lost": self.codec.counters.rx_lost,
             "tx_dropped": self.codec.counters.tx_dropped,
             "rejected": self.rejected(),

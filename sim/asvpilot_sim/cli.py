@@ -22,6 +22,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from asvpilot import presets
+from asvpilot.cliargs import OneLineParser
 from asvpilot.config import ConfigError
 from asvpilot_sim import sweep
 from asvpilot_sim.scenario import (
@@ -38,7 +39,7 @@ EXIT_USAGE = 2
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = OneLineParser(
         prog="asvpilot-sim",
         description="Cybership II simulator for asvpilot: offline scenario runs and their "
         "plots, the plant as a MAVLink vehicle (SITL), a live demo of the whole loop, a "
@@ -372,6 +373,21 @@ def cmd_sitl(args: argparse.Namespace) -> int:
     return asyncio.run(run_sitl(opts))
 
 
+#: Upper bounds of the proxy's fault options: probabilities, delays [ms], rates [1/s].
+_PROXY_LIMITS = {
+    "loss": 1.0,
+    "burst_enter": 1.0,
+    "burst_exit": 1.0,
+    "delay_ms": 60_000.0,
+    "jitter_ms": 60_000.0,
+    "duplicate": 1.0,
+    "bitflip": 1.0,
+    "truncate": 1.0,
+    "foreign_hz": 10_000.0,
+    "garbage_hz": 10_000.0,
+}
+
+
 def cmd_proxy(args: argparse.Namespace) -> int:
     import asyncio
     import json
@@ -379,24 +395,21 @@ def cmd_proxy(args: argparse.Namespace) -> int:
 
     from asvpilot_sim.faults import FaultConfig, FaultProxy
 
+    for opt in ("vehicle_port", "service_port"):
+        port = getattr(args, opt)
+        if not 1 <= port <= 65535:
+            raise ConfigError("command line", f"--{opt.replace('_', '-')}", "a port 1-65535", port)
+    if args.vehicle_port == args.service_port:
+        raise ConfigError(
+            "command line", "--service-port", "a port other than --vehicle-port", args.service_port
+        )
     kw: dict[str, Any] = {}
-    for name in (
-        "loss",
-        "burst_enter",
-        "burst_exit",
-        "delay_ms",
-        "jitter_ms",
-        "duplicate",
-        "bitflip",
-        "truncate",
-        "foreign_hz",
-        "garbage_hz",
-    ):
+    for name, hi in _PROXY_LIMITS.items():
         val = getattr(args, name)
         if val is not None:
-            if not (math.isfinite(val) and val >= 0):
+            if not (math.isfinite(val) and 0 <= val <= hi):
                 raise ConfigError(
-                    "command line", f"--{name.replace('_', '-')}", "a number >= 0", val
+                    "command line", f"--{name.replace('_', '-')}", f"a number in [0, {hi:g}]", val
                 )
             kw[name] = val
     outages = []
@@ -405,6 +418,10 @@ def cmd_proxy(args: argparse.Namespace) -> int:
             start, dur = (float(x) for x in item.split(":"))
         except ValueError:
             raise ConfigError("command line", f"--outage {item}", "START:DURATION") from None
+        if not (math.isfinite(start) and math.isfinite(dur) and start >= 0 and dur > 0):
+            raise ConfigError(
+                "command line", f"--outage {item}", "START >= 0 and DURATION > 0 seconds"
+            )
         outages.append((start, dur))
     faults = FaultConfig(**kw, outages=tuple(outages))
     none = FaultConfig()
@@ -417,7 +434,16 @@ def cmd_proxy(args: argparse.Namespace) -> int:
     )
 
     async def run() -> None:
-        await proxy.start()
+        try:
+            await proxy.start()
+        except OSError as exc:
+            await proxy.stop()
+            raise ConfigError(
+                "command line",
+                "--vehicle-port",
+                f"a free UDP port on 127.0.0.1 ({exc.strerror or exc})",
+                args.vehicle_port,
+            ) from None
         print(
             f"proxy: vehicle -> 127.0.0.1:{args.vehicle_port}, service 127.0.0.1:"
             f"{args.service_port}",

@@ -568,6 +568,10 @@ class SweepReport:
     summary: dict[str, Any] = dataclasses.field(default_factory=dict)
 
 
+#: How long ``--scheduler`` may take to answer before the sweep gives up (exit 2).
+SCHEDULER_TIMEOUT = "10s"
+
+
 def _executor(scheduler: str | None, workers: int | None, in_process: bool) -> Any:
     if in_process:
         return None
@@ -582,7 +586,14 @@ def _executor(scheduler: str | None, workers: int | None, in_process: bool) -> A
             ) from None
         return None
     if scheduler:
-        return distributed.Client(scheduler, timeout="10s")
+        try:
+            return distributed.Client(scheduler, timeout=SCHEDULER_TIMEOUT)
+        except (OSError, ValueError, TypeError) as exc:  # unreachable, refused, bad address
+            raise ConfigError(
+                "command line",
+                "--scheduler",
+                f"a reachable Dask scheduler address such as tcp://HOST:8786 ({exc})",
+            ) from None
     n = workers or os.cpu_count() or 1
     cluster = distributed.LocalCluster(
         n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40

@@ -128,3 +128,28 @@ def test_a_stalled_child_drops_frames_instead_of_blocking() -> None:
     finally:
         os.kill(board._proc.pid, signal.SIGCONT)
         board.close(timeout_s=20)
+
+
+@pytest.mark.parametrize("width", [80, 100, 160])
+def test_a_long_reason_is_shown_whole_on_lines_of_its_own(width: int) -> None:
+    """operator.md: the layout fits the terminal; a diagnosis hint is not cut to '…'."""
+    reason = (
+        "waiting for the vehicle: no HEARTBEAT from sysid 1 on udpin:127.0.0.1:14550 - is the "
+        "vehicle or `asvpilot-sim sitl` running?"
+    )
+    snap = dataclasses.replace(sample_snapshot(0), reason=reason)
+    lines = _text(snap, width, 24)
+    assert max(len(line) for line in lines) <= width and len(lines) <= 23
+    body = " ".join(line.strip("│ ") for line in lines)
+    assert " ".join(reason.split()) in " ".join(body.split())
+    assert "…" not in "\n".join(lines)
+    assert "tracking" in lines[1] and "s" in lines[1].rstrip("│ ")[-1]  # right column whole
+    # an unbounded reason is bounded: at most REASON_LINES extra lines, marked as cut
+    huge = dataclasses.replace(snap, reason="x " * 400)
+    assert len(_text(huge, width, 24)) <= len(lines) + 3
+
+
+def test_plain_text_on_the_link_is_shown_apart_from_malformed() -> None:
+    snap = dataclasses.replace(sample_snapshot(0), rx_text=4, rx_malformed=0)
+    body = "\n".join(_text(snap, 80, 24))
+    assert "malformed 0  text 4" in body

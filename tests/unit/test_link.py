@@ -82,6 +82,33 @@ def test_codec_counts_and_drops_malformed() -> None:
     assert [m.get_type() for m in got] == ["HEARTBEAT", "HEARTBEAT"]
 
 
+@pytest.mark.parametrize("datagram", [False, True])
+def test_boot_text_is_counted_apart_from_corrupted_frames(datagram: bool) -> None:
+    """ArduPilot writes "Init Gyro**" and a newline on its MAVLink port while the gyros
+    initialise: plain text, not corruption (issue 21)."""
+    tx, rx = MavCodec(sysid=1, compid=1), MavCodec(sysid=255, compid=191)
+    hb = tx.pack(_hb())
+    got = []
+    for chunk in (b"Init Gyro**", b"\n", hb, b"Ready to drive.\r\n" + tx.pack(_hb())):
+        got += rx.feed(chunk, datagram=datagram)
+    assert [m.get_type() for m in got] == ["HEARTBEAT", "HEARTBEAT"]
+    c = rx.counters
+    assert (c.rx_malformed, c.rx_text) == (0, 3)
+    assert c.rx_text_bytes == len(b"Init Gyro**\nReady to drive.\r\n")
+    assert c.last_text == "Ready to drive."
+    # a corrupted frame is still malformed, and binary junk is not text
+    bad = bytearray(tx.pack(_hb()))
+    bad[12] ^= 0xFF
+    rx.feed(bytes(bad) + b"\x00\x81\x02" + tx.pack(_hb()), datagram=datagram)
+    assert c.rx_malformed >= 2 and c.rx_text == 3
+
+
+def test_plain_text_kept_for_display_is_bounded() -> None:
+    rx = MavCodec(sysid=255, compid=191)
+    rx.feed(b"A" * 5000 + b"\n")
+    assert rx.counters.rx_text == 1 and len(rx.counters.last_text) == 40
+
+
 @given(st.binary(max_size=600))
 def test_codec_never_raises_on_random_bytes(data: bytes) -> None:
     rx = MavCodec(sysid=1, compid=1)
