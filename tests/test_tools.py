@@ -6,6 +6,7 @@ import json
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -82,3 +83,69 @@ def test_plot_reports_missing_input(tmp_path: Path) -> None:
         check=False,
     )
     assert proc.returncode == 2 and "no <controller>.csv" in proc.stderr
+
+
+def test_plots_keep_legends_off_the_data_and_draw_the_limits(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Issue 21: legends sat on the data, the reference hid under the track, force axes said
+    tau_1/2/3 without the saturation limits, and there was no ||W|| figure."""
+    pytest.importorskip("matplotlib")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from asvpilot.runlog import COLUMNS
+    from asvpilot_sim.plot import plot_dir
+
+    t = np.arange(0.0, 20.0, 0.05)
+    data = np.zeros((len(t), len(COLUMNS)))
+    col = {c: i for i, c in enumerate(COLUMNS)}
+    data[:, col["t"]] = t
+    data[:, col["x_d"]], data[:, col["y_d"]] = 10 * np.cos(t / 10), 10 * np.sin(t / 10)
+    data[:, col["x"]], data[:, col["y"]] = data[:, col["x_d"]], data[:, col["y_d"]]
+    data[:, col["tau_u"]] = data[:, col["tau_cmd_u"]] = 8.0 * np.sin(t)
+    data[:, col["w_norm"]] = t
+    run = tmp_path / "run"
+    run.mkdir()
+    np.savetxt(run / "nn.csv", data, delimiter=",", header=",".join(COLUMNS), comments="")
+    limits = {"min": [-8.0, -4.0, None], "max": [8.0, 4.0, None]}
+    (run / "metrics.json").write_text(json.dumps({"nn": {"tau_limits": limits}}))
+    kept: dict[str, Any] = {}
+    real_savefig = matplotlib.figure.Figure.savefig
+
+    def savefig(fig: Any, path: Any, **kw: Any) -> None:
+        kept[Path(path).name] = fig
+        real_savefig(fig, path, **kw)
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", savefig)
+    monkeypatch.setattr(plt, "close", lambda fig=None: None)
+    plot_dir(run, tmp_path / "fig")
+    assert "nn-w-norm.png" in kept
+
+    def outside(fig: Any) -> None:
+        fig.canvas.draw()
+        legends = [*fig.legends, *(a.get_legend() for a in fig.axes)]
+        legends = [lg for lg in legends if lg is not None]
+        assert legends
+        r = fig.canvas.get_renderer()
+        for lg in legends:
+            box = lg.get_window_extent(r)
+            for ax in fig.axes:
+                assert not box.overlaps(ax.get_window_extent(r)), fig
+
+    for name in ("nn-trajectory.png", "nn-forces.png", "error-norm.png"):
+        outside(kept[name])
+    traj = kept["nn-trajectory.png"].axes[0]
+    by_label = {ln.get_label(): ln for ln in traj.get_lines()}
+    assert by_label["reference"].get_zorder() > by_label["nn"].get_zorder()  # drawn on top
+    axes = kept["nn-forces.png"].axes
+    assert [a.get_ylabel() for a in axes] == ["surge X [N]", "sway Y [N]", "yaw N [N m]"]
+    flat = [
+        sorted(ln.get_ydata()[0] for ln in a.get_lines() if ln.get_label() != "commanded"
+               and ln.get_linestyle() == ":")
+        for a in axes
+    ]
+    assert flat == [[-8.0, 8.0], [-4.0, 4.0], []]

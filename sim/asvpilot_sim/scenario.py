@@ -304,6 +304,11 @@ def metrics(log: RunLog, cfg: ScenarioConfig) -> dict[str, Any]:
     """
     w = cfg.metrics.ss_window or (cfg.duration / 3.0, cfg.duration)
     out: dict[str, Any] = {"ss_window": [float(w[0]), float(w[1])], "diverged": log.diverged}
+    sat = cfg.saturation  # the plant's force limits, for the plots (null: none on that axis)
+    out["tau_limits"] = {
+        "min": [None if math.isinf(x) else x for x in sat.tau_min],
+        "max": [None if math.isinf(x) else x for x in sat.tau_max],
+    }
     if log.diverged:
         out.update(
             rms_error_norm_ss=None,
