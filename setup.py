@@ -12,7 +12,7 @@ from setuptools import find_packages, setup
 
 ROOT = Path(__file__).resolve().parent
 CONFIG = ROOT / "config"
-DATA_PATTERNS = ["*.yaml", "*.service"]
+DATA_PATTERNS = ["*.yaml", "*.service", "*.parm"]
 
 data_dirs = sorted(p for p in [CONFIG, *CONFIG.rglob("*")] if p.is_dir())
 data_packages = {

@@ -16,6 +16,7 @@ from typing import Any
 from rich.console import Console
 from rich.markup import escape
 
+from asvpilot.cliargs import OneLineParser
 from asvpilot.config import ConfigError
 from asvpilot.link.codec import SigningKeyError
 from asvpilot.link.url import LinkUrlError, parse_link_url
@@ -24,7 +25,7 @@ EXIT_USAGE = 2
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = OneLineParser(
         prog="asvpilot",
         description="MAVLink bridge running the Pan-Lai-Yang-Wu NN tracking controller: reads "
         "LOCAL_POSITION_NED and ATTITUDE, sends surge/sway/yaw setpoints. Stops on SIGINT/"
@@ -42,7 +43,8 @@ def _parser() -> argparse.ArgumentParser:
         "--config",
         default=None,
         metavar="FILE",
-        help="service YAML (see docs/service.md; default config/service.yaml keys)",
+        help="service YAML (every key: asvpilot --config-reference; the shipped example: "
+        "service.yaml in the folder asvpilot-sim presets --dir prints)",
     )
     p.add_argument(
         "--duration",
@@ -90,6 +92,17 @@ def _parser() -> argparse.ArgumentParser:
         help="where CSV, .tlog and metrics.json go (default runs/service)",
     )
     p.add_argument("--no-log", action="store_true", help="write no run directory")
+    p.add_argument(
+        "--check",
+        action="store_true",
+        help="connect, read the autopilot's parameters, report what would stop asvpilot "
+        "(docs/ardupilot.md) and exit: 0 ok, 1 something wrong, 3 no vehicle, 4 no link",
+    )
+    p.add_argument(
+        "--config-reference",
+        action="store_true",
+        help="print every service configuration key with its unit, default and meaning, and exit",
+    )
     p.add_argument("--no-dashboard", action="store_true", help="plain log lines even on a terminal")
     return p
 
@@ -224,10 +237,20 @@ def _print_summary(svc: Any) -> None:
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     err = Console(stderr=True)
+    if args.config_reference:
+        from asvpilot.config import schema_markdown
+        from asvpilot.service.config import ServiceConfig
+
+        print(schema_markdown(ServiceConfig, "asvpilot service configuration"), end="")
+        return 0
     try:
         from asvpilot.service.config import load_service_config
 
         cfg = _apply(load_service_config(args.config), args)
+        if args.check:
+            from asvpilot.check import run_check
+
+            return asyncio.run(run_check(cfg))
         console = Console(log_path=False)
         dashboard = console.is_terminal and not args.no_dashboard
         return asyncio.run(_run(cfg, dashboard))

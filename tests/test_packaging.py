@@ -41,7 +41,7 @@ def test_wheel_has_every_package_and_shipped_config(tmp_path: Path) -> None:
     assert {"asvpilot/link/__init__.py", "asvpilot/service/__init__.py"} <= names
     assert "asvpilot_sim/sitl/__init__.py" in names
     for cfg in (ROOT / "config").rglob("*"):
-        if cfg.suffix in (".yaml", ".service"):
+        if cfg.suffix in (".yaml", ".service", ".parm"):
             rel = cfg.relative_to(ROOT / "config").as_posix()
             assert f"asvpilot/data/{rel}" in names, f"config/{rel} missing from the wheel"
     meta = next(n for n in names if n.endswith(".dist-info/METADATA"))
@@ -122,3 +122,4 @@ def test_presets_dir_holds_the_field_deployment_files(tmp_path: Path) -> None:
     folder = Path(proc.stdout.strip())
     assert (folder / "service-serial.yaml").is_file()
     assert (folder / "asvpilot.service").is_file()
+    assert (folder / "ardupilot-rover-boat.parm").is_file()  # docs/ardupilot.md

@@ -88,8 +88,9 @@ def _parser() -> argparse.ArgumentParser:
         "presets",
         help="list the shipped scenario, sweep and service presets",
         description="List the preset names that scenario and config arguments accept, and "
-        "where the shipped files are (service-serial.yaml and the systemd unit "
-        "asvpilot.service for field deployment).",
+        "where the shipped files are (service-serial.yaml, the systemd unit "
+        "asvpilot.service and the ArduPilot parameter file ardupilot-rover-boat.parm for field "
+        "deployment).",
     )
     pre.add_argument(
         "--dir",
@@ -545,6 +546,11 @@ def cmd_presets(args: argparse.Namespace, console: Console) -> int:
             for name in found:
                 console.print(f"  {name}", highlight=False, soft_wrap=True)
     console.print(f"systemd unit: {root / 'asvpilot.service'}", highlight=False, soft_wrap=True)
+    console.print(
+        f"ArduPilot Rover parameters: {root / 'ardupilot-rover-boat.parm'}",
+        highlight=False,
+        soft_wrap=True,
+    )
     return EXIT_OK
 
 
