@@ -15,7 +15,7 @@ disturbance). Only samples whose command has been constant for ``settle`` second
 ``force_max`` per axis by least squares at each grid point; the best fit is written as the
 service's ``encoder.allocation`` section.
 
-What cannot be identified is refused (:class:`NotIdentifiable`, exit 2, nothing written):
+What cannot be identified is refused (:class:`NotIdentifiableError`, exit 2, nothing written):
 too few settled samples, an axis without enough excitation (RMS command < 0.1, fewer than 3
 command levels, or no samples of one sign: the reverse ratio needs both), commands on two
 axes that move together (condition number of their normalised Gram matrix > 100), a hull
@@ -43,7 +43,7 @@ from asvpilot.model import PARAMETER_SETS, ModelConfig, VesselParams, build_para
 __all__ = [
     "CalibrationData",
     "CalibrationResult",
-    "NotIdentifiable",
+    "NotIdentifiableError",
     "excitation_sequence",
     "fit",
     "main",
@@ -64,7 +64,7 @@ MAX_RELATIVE_RESIDUAL = 0.5
 _AXES = ("surge", "sway", "yaw")
 
 
-class NotIdentifiable(ValueError):
+class NotIdentifiableError(ValueError):
     """The log does not determine the thrust mapping; the message says why."""
 
 
@@ -150,7 +150,7 @@ def read_tlog(path: str | Path, rc_channels: tuple[int, int, int] = (3, 4, 1)) -
             rows.append((last_ms / 1000.0, *cmd, u, v, m.yawspeed, age))
     a = np.array(rows, dtype=float).reshape(-1, 8)
     if len(a) < 10:
-        raise NotIdentifiable(
+        raise NotIdentifiableError(
             f"too few state samples ({len(a)}): the log needs the vehicle's "
             "LOCAL_POSITION_NED and ATTITUDE and the RC_CHANNELS_OVERRIDE sent to it"
         )
@@ -210,7 +210,7 @@ def fit(
     keep = data.age >= settle_s
     keep[0] = keep[-1] = False
     if keep.sum() < MIN_SETTLED:
-        raise NotIdentifiable(
+        raise NotIdentifiableError(
             f"only {int(keep.sum())} samples with a command held for {settle_s:g} s (at least "
             f"{MIN_SETTLED} needed): record an excitation run (tools/excite.py, "
             "piecewise-constant commands), not a tracking run"
@@ -221,7 +221,7 @@ def fit(
     force_rms = np.sqrt(np.mean(tau**2, axis=0))
     if np.any(force_rms < MIN_FORCE_N):
         axis = _AXES[int(np.argmin(force_rms))]
-        raise NotIdentifiable(
+        raise NotIdentifiableError(
             f"the hull felt no {axis} force (RMS {float(np.min(force_rms)):.2g}): the states do "
             "not respond to the commands (vehicle disarmed, not in MANUAL, or overrides refused?)"
         )
@@ -251,20 +251,20 @@ def fit(
     rms = np.sqrt(np.mean(res**2, axis=0))
     rel = rms / force_rms
     if np.all(rel < MIN_RELATIVE_RESIDUAL):
-        raise NotIdentifiable(
+        raise NotIdentifiableError(
             "the fit is exact (residual 0): the states are not a real boat's response "
             "(synthesised from the model?); nothing to calibrate against"
         )
     worst = int(np.argmax(rel))
     if rel[worst] > MAX_RELATIVE_RESIDUAL:
-        raise NotIdentifiable(
+        raise NotIdentifiableError(
             f"the {_AXES[worst]} residual is {100 * rel[worst]:.0f} % of the force (at most "
             f"{100 * MAX_RELATIVE_RESIDUAL:.0f} %): the model does not explain the log "
             "(wrong --model, --frame-type or --rc-channels, or disturbances during the run)"
         )
     if not np.all(f > 0):
         axis = _AXES[int(np.argmin(f))]
-        raise NotIdentifiable(
+        raise NotIdentifiableError(
             f"the fitted {axis} force at full command is {float(np.min(f)):.3g} (not > 0): the "
             "commands and the motion disagree (wrong --rc-channels or --frame-type?)"
         )
@@ -286,7 +286,7 @@ def _check_excitation(ch: np.ndarray) -> None:
         levels = len(np.unique(np.round(c, 3)))
         neg, pos = float(np.mean(c < -1e-3)), float(np.mean(c > 1e-3))
         if rms < MIN_COMMAND_RMS or levels < MIN_LEVELS or min(neg, pos) < MIN_SIGN_FRACTION:
-            raise NotIdentifiable(
+            raise NotIdentifiableError(
                 f"too little {axis} excitation (command RMS {rms:.2f}, {levels} level(s), "
                 f"{100 * neg:.0f} % negative, {100 * pos:.0f} % positive; needed RMS >= "
                 f"{MIN_COMMAND_RMS:g}, >= {MIN_LEVELS} levels, >= "
@@ -296,7 +296,7 @@ def _check_excitation(ch: np.ndarray) -> None:
     d = np.sqrt(np.diag(gram))
     cond = float(np.linalg.cond(gram / np.outer(d, d)))
     if not cond <= MAX_CONDITION:
-        raise NotIdentifiable(
+        raise NotIdentifiableError(
             f"poorly conditioned: the axes' commands move together (condition number "
             f"{cond:.3g} > {MAX_CONDITION:g}); excite each axis independently"
         )

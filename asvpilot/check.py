@@ -110,8 +110,13 @@ def evaluate(params: Mapping[str, float], cfg: ServiceConfig) -> list[Finding]:
             )
         )
     else:
-        out.append(Finding("ok", "SCHED_LOOP_RATE", f"{_fmt(loop)} (streams up to "
-                                                    f"{_fmt(STREAM_LOOP_FRACTION * loop)} Hz)"))
+        out.append(
+            Finding(
+                "ok",
+                "SCHED_LOOP_RATE",
+                f"{_fmt(loop)} (streams up to {_fmt(STREAM_LOOP_FRACTION * loop)} Hz)",
+            )
+        )
 
     # whose overrides the autopilot takes: MAV_GCS_SYSID (current), SYSID_MYGCS (older)
     if enc.type in ("rc_override", "manual_control"):
@@ -224,9 +229,7 @@ def evaluate(params: Mapping[str, float], cfg: ServiceConfig) -> list[Finding]:
     return out
 
 
-def signing_findings(
-    *, we_sign: bool, vehicle_signed: int, vehicle_unsigned: int
-) -> list[Finding]:
+def signing_findings(*, we_sign: bool, vehicle_signed: int, vehicle_unsigned: int) -> list[Finding]:
     """What the vehicle's packets say about signing on the link."""
     if vehicle_signed and not we_sign:
         return [
@@ -268,7 +271,10 @@ class _Reader:
     def on_data(self, data: bytes, source: Any) -> None:
         link = self.cfg.link
         for m in self.codec.feed(data, datagram=bool(getattr(self.transport, "datagram", False))):
-            if m.get_srcSystem() != link.vehicle_sysid or m.get_srcComponent() != link.vehicle_compid:
+            if (
+                m.get_srcSystem() != link.vehicle_sysid
+                or m.get_srcComponent() != link.vehicle_compid
+            ):
                 continue
             if m.get_signed():
                 self.signed += 1

@@ -273,10 +273,7 @@ def summary_lines(s: dict[str, Any], *, controller: str) -> list[str]:
     seg = f"segment {s.get('segment', 1)} of {s.get('segments', 1)}, controller {controller}: "
     conv = s.get("time_to_converge_s")
     if conv is not None:
-        head = (
-            f"converged after {conv:.1f} s (error norm (41) stayed <= {band:g} m for "
-            f"{hold:g} s)"
-        )
+        head = f"converged after {conv:.1f} s (error norm (41) stayed <= {band:g} m for {hold:g} s)"
     else:
         head = (
             f"not converged in {s['duration_s']:.1f} s (error norm (41) within {band:g} m "

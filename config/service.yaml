@@ -1,8 +1,10 @@
 # Default asvpilot service configuration: the realistic-circle controller against the bundled
-# SITL (or an ArduPilot Rover omni boat in MANUAL) on UDP 14550. Every key: docs/service.md.
+# SITL (or an ArduPilot Rover omni boat in MANUAL) on UDP 14550. Every key, its unit and
+# default: `asvpilot --config-reference` (docs/config.md in the source). Autopilot settings:
+# ardupilot-rover-boat.parm beside this file, `asvpilot --check`.
 link:
   connect: udp:127.0.0.1:14550     # listen where a GCS would; the SITL / autopilot sends here
-  sysid: 255                       # ArduPilot accepts RC overrides only from SYSID_MYGCS
+  sysid: 255                       # ArduPilot accepts RC overrides only from MAV_GCS_SYSID
   compid: 191                      # MAV_COMP_ID_ONBOARD_COMPUTER
   vehicle_sysid: 1
   vehicle_compid: 1

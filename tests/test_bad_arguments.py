@@ -73,7 +73,11 @@ def test_a_bad_argument_is_one_line_and_exit_2(
 ) -> None:
     empty = tmp_path / "empty.tlog"
     empty.write_bytes(b"")
-    subst = {"{empty}": str(empty), "{missing}": str(tmp_path / "missing"), "{busy}": str(busy_port)}
+    subst = {
+        "{empty}": str(empty),
+        "{missing}": str(tmp_path / "missing"),
+        "{busy}": str(busy_port),
+    }
     argv = [subst.get(a, a) for a in args]
     proc = subprocess.run(
         cmd + argv, cwd=ROOT, capture_output=True, text=True, timeout=60, check=False

@@ -144,8 +144,11 @@ def test_plots_keep_legends_off_the_data_and_draw_the_limits(
     axes = kept["nn-forces.png"].axes
     assert [a.get_ylabel() for a in axes] == ["surge X [N]", "sway Y [N]", "yaw N [N m]"]
     flat = [
-        sorted(ln.get_ydata()[0] for ln in a.get_lines() if ln.get_label() != "commanded"
-               and ln.get_linestyle() == ":")
+        sorted(
+            ln.get_ydata()[0]
+            for ln in a.get_lines()
+            if ln.get_label() != "commanded" and ln.get_linestyle() == ":"
+        )
         for a in axes
     ]
     assert flat == [[-8.0, 8.0], [-4.0, 4.0], []]

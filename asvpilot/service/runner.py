@@ -379,8 +379,8 @@ class Service:
             f"asvpilot {s.state} ({s.reason}) pose={eta} err={err} "
             f"u=({s.tau_norm[0]:.2f}, {s.tau_norm[1]:.2f}, {s.tau_norm[2]:.2f}) "
             f"|W|={s.w_norm:.2f} lpn={s.rates['LOCAL_POSITION_NED']:.0f}Hz "
-            f"att={s.rates['ATTITUDE']:.0f}Hz rx={s.rx_packets} bad={s.rx_malformed} text={s.rx_text} "
-            f"lost={s.rx_lost} rej={rej} late p50/p99={s.late_p50_ms:.2f}/"
+            f"att={s.rates['ATTITUDE']:.0f}Hz rx={s.rx_packets} bad={s.rx_malformed} "
+            f"text={s.rx_text} lost={s.rx_lost} rej={rej} late p50/p99={s.late_p50_ms:.2f}/"
             f"{s.late_p99_ms:.2f} ms missed={s.missed}"
         )
 

@@ -77,8 +77,14 @@ def plot_dir(run_dir: Path, out_dir: Path) -> list[Path]:
         axes[0].set_title(title)
         if legend:  # above the axes, outside the data
             handles, names = axes[0].get_legend_handles_labels()
-            fig.legend(handles, names, loc="lower center", ncol=len(names), frameon=False,
-                       bbox_to_anchor=(0.5, 0.0))
+            fig.legend(
+                handles,
+                names,
+                loc="lower center",
+                ncol=len(names),
+                frameon=False,
+                bbox_to_anchor=(0.5, 0.0),
+            )
             fig.tight_layout(rect=(0, 0.05, 1, 1))
         save(fig, fname)
 

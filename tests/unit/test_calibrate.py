@@ -47,7 +47,7 @@ def test_calibrate_reports_a_bad_file(tmp_path: Path, capsys: pytest.CaptureFixt
 
 from asvpilot.calibrate import (  # noqa: E402
     CalibrationData,
-    NotIdentifiable,
+    NotIdentifiableError,
     _basis,
     fit,
 )
@@ -84,7 +84,7 @@ def test_no_excitation_is_refused() -> None:
     rng = np.random.default_rng(2)
     ch = _steps(rng)
     ch[:, 1] = 0.0  # the sway channel never moved (the tracking tlog: all zero)
-    with pytest.raises(NotIdentifiable, match="too little sway excitation"):
+    with pytest.raises(NotIdentifiableError, match="too little sway excitation"):
         fit(_data(ch, noise=0.05, rng=rng), PARAMS)
 
 
@@ -92,7 +92,7 @@ def test_one_signed_excitation_is_refused() -> None:
     rng = np.random.default_rng(3)
     ch = _steps(rng)
     ch[:, 0] = np.abs(ch[:, 0]) + 0.05  # surge only forward: no reverse ratio in it
-    with pytest.raises(NotIdentifiable, match="too little surge excitation.*0 % negative"):
+    with pytest.raises(NotIdentifiableError, match=r"too little surge excitation.*0 % negative"):
         fit(_data(ch, noise=0.05, rng=rng), PARAMS)
 
 
@@ -100,13 +100,13 @@ def test_axes_that_move_together_are_poorly_conditioned() -> None:
     rng = np.random.default_rng(4)
     ch = _steps(rng)
     ch[:, 1] = ch[:, 0]  # sway commanded exactly as surge
-    with pytest.raises(NotIdentifiable, match="poorly conditioned"):
+    with pytest.raises(NotIdentifiableError, match="poorly conditioned"):
         fit(_data(ch, noise=0.05, rng=rng), PARAMS)
 
 
 def test_a_zero_residual_is_refused() -> None:
     rng = np.random.default_rng(5)
-    with pytest.raises(NotIdentifiable, match="residual 0"):
+    with pytest.raises(NotIdentifiableError, match="residual 0"):
         fit(_data(_steps(rng), noise=0.0, rng=rng), PARAMS)
 
 
@@ -114,7 +114,7 @@ def test_a_residual_larger_than_half_the_force_is_refused() -> None:
     rng = np.random.default_rng(6)
     d = _data(_steps(rng), noise=0.05, rng=rng)
     shuffled = CalibrationData(d.t, d.channels, d.nu, rng.permutation(d.nu_dot), d.age)
-    with pytest.raises(NotIdentifiable, match=r"residual is \d+ % of the force"):
+    with pytest.raises(NotIdentifiableError, match=r"residual is \d+ % of the force"):
         fit(shuffled, PARAMS)
 
 
@@ -122,7 +122,7 @@ def test_a_hull_that_felt_nothing_is_refused() -> None:
     rng = np.random.default_rng(7)
     d = _data(_steps(rng), noise=0.0, rng=rng)
     still = CalibrationData(d.t, d.channels, d.nu, np.zeros_like(d.nu_dot), d.age)
-    with pytest.raises(NotIdentifiable, match="felt no surge force"):
+    with pytest.raises(NotIdentifiableError, match="felt no surge force"):
         fit(still, PARAMS)
 
 

@@ -41,7 +41,9 @@ def test_an_overshoot_after_the_first_crossing_is_not_convergence() -> None:
     assert "controller nn" in text
 
 
-def test_convergence_is_the_start_of_the_first_stay_of_hold_s_and_the_steady_state_follows() -> None:
+def test_convergence_is_the_start_of_the_first_stay_of_hold_s_and_the_steady_state_follows() -> (
+    None
+):
     dt = 0.1
     # in the band at 2.0-3.0 s (too short), out again, then in from 6.0 s to the end (14 s)
     t = np.arange(0.0, 14.0 + dt / 2, dt)
