@@ -17,8 +17,9 @@ Rules (pure, time passed in):
   one rung (the autopilot accepted what it cannot deliver).
 - No answer within ``ack_timeout_s``: counted as a try; after :data:`MAX_RETRIES` the next rung.
 - The operator is told **once** per stream when the rate it runs at (accepted *and*
-  delivered) differs from the one asked for (``notice``: a log line and a STATUSTEXT), and once when it falls below
-  ``min_hz`` (``below_minimum`` names it; the service does not track then).
+  delivered) differs from the one asked for (a notice: a log line and a STATUSTEXT), and
+  once when it falls below ``min_hz`` (``below_minimum`` names it; the service does not
+  track then).
 
 The rate the control loop should plan on is :meth:`StreamNegotiator.planned_hz`: the lowest
 negotiated rate of the pose streams (never more than asked for).

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import pytest
 
 from asvpilot.service.streams import StreamNegotiator
@@ -111,7 +113,7 @@ def test_no_answer_is_retried_then_stepped_down() -> None:
         if req is not None:
             sent.append(req.hz)
     assert sent[:4] == [50.0, 50.0, 50.0, 40.0]
-    assert all(b <= a for a, b in zip(sent, sent[1:], strict=False))
+    assert all(b <= a for a, b in itertools.pairwise(sent))
 
 
 @pytest.mark.parametrize("late_ack", [True, False])
