@@ -6,7 +6,7 @@ import itertools
 
 import pytest
 
-from asvpilot.service.streams import StreamNegotiator
+from asvpilot.service.negotiation import StreamNegotiator
 
 WANT = {"LOCAL_POSITION_NED": (32, 50.0), "ATTITUDE": (30, 50.0)}
 DENIED, ACCEPTED, UNSUPPORTED = 2, 0, 3
