@@ -1,0 +1,122 @@
+"""The service as a ground station shows it (issue 21): identity sysid = the vehicle's,
+compid 191 (MAV_COMP_ID_ONBOARD_COMPUTER), with the autopilot's GCS sysid set to it.
+
+- Real MAVProxy 1.8.75, headless, started with ``--target-system 1`` (so that it follows every
+  component of system 1 instead of locking on 1:1): it prints the service's STATUSTEXT, long
+  ones whole (MAVLink 2 chunks), with no command typed.
+- QGroundControl's rule, checked with pymavlink on the GCS link: it shows STATUSTEXT of the
+  active vehicle only, i.e. messages whose sysid is that of the autopilot's HEARTBEAT. The
+  service's messages pass it with the GCS identity, and fail it with the bench default
+  (sysid 255), which is why the operator never saw them there.
+"""
+
+from __future__ import annotations
+
+import io
+import subprocess
+import sys
+import time
+from typing import Any
+
+import pytest
+
+from .helpers import ROOT, free_udp_port, gcs, mavproxy_exe, sitl
+
+pytestmark = pytest.mark.sitl
+
+
+def _service(port: int, sysid: int, seconds: float) -> subprocess.Popen[str]:
+    return subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "asvpilot.cli",
+            "--connect",
+            f"udp:127.0.0.1:{port}",
+            "--sysid",
+            str(sysid),
+            "--arm",
+            "--set-manual",
+            "--duration",
+            str(seconds),
+            "--no-dashboard",
+            "--no-log",
+        ],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+
+
+def test_mavproxy_prints_the_services_statustext_with_no_command_typed() -> None:
+    pexpect = pytest.importorskip("pexpect")
+    exe = mavproxy_exe()
+    svc_port, gcs_port = free_udp_port(), free_udp_port()
+    outs = ["--out", f"udpout:127.0.0.1:{svc_port}", "--out", f"udpout:127.0.0.1:{gcs_port}"]
+    with sitl([*outs, "--param", "SYSID_MYGCS=1"]):
+        child = pexpect.spawn(
+            sys.executable,
+            [
+                exe,
+                f"--master=udpin:127.0.0.1:{gcs_port}",
+                "--target-system",
+                "1",
+                "--default-modules=cmdlong,param,mode,arm",
+            ],
+            encoding="utf-8",
+            timeout=40,
+        )
+        seen = io.StringIO()
+        child.logfile_read = seen
+        svc = _service(svc_port, 1, 6.0)
+        try:
+            child.expect(r"Detected vehicle 1:1")
+            # a text longer than 50 characters arrives whole (chunks reassembled)
+            child.expect(r"AP: asvpilot ready: vehicle heartbeat and pose received; vehicle")
+            child.expect(r"AP: asvpilot tracking: vehicle armed and ready")
+        finally:
+            out = svc.communicate(timeout=60)[0]
+            child.sendline("exit")
+            child.close(force=True)
+    assert svc.returncode == 0, out[-2000:]
+    assert "state ready -> tracking" in out
+
+
+def _statustexts(conn: Any, seconds: float) -> tuple[int | None, list[Any]]:
+    """The autopilot's sysid (from its HEARTBEAT) and every STATUSTEXT seen."""
+    vehicle = None
+    texts = []
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        m = conn.recv_match(type=["HEARTBEAT", "STATUSTEXT"], blocking=True, timeout=0.2)
+        if m is None:
+            continue
+        if m.get_type() == "HEARTBEAT" and m.autopilot != 8 and m.type != 6:  # a vehicle
+            vehicle = m.get_srcSystem() if vehicle is None else vehicle
+        elif m.get_type() == "STATUSTEXT":
+            texts.append(m)
+    return vehicle, texts
+
+
+@pytest.mark.parametrize(("sysid", "shown"), [(1, True), (255, False)])
+def test_qgroundcontrol_rule_shows_the_active_vehicles_messages_only(
+    sysid: int, shown: bool
+) -> None:
+    svc_port, gcs_port = free_udp_port(), free_udp_port()
+    outs = ["--out", f"udpout:127.0.0.1:{svc_port}", "--out", f"udpin:127.0.0.1:{gcs_port}"]
+    with sitl([*outs, "--param", f"SYSID_MYGCS={sysid}"]):
+        conn = gcs(f"udpout:127.0.0.1:{gcs_port}", sysid=254)  # a GCS that is not the service
+        conn.mav.heartbeat_send(6, 8, 0, 0, 0)
+        svc = _service(svc_port, sysid, 4.0)
+        try:
+            vehicle, texts = _statustexts(conn, 10.0)
+        finally:
+            out = svc.communicate(timeout=60)[0]
+            conn.close()
+    assert "state ready -> tracking" in out, out[-2000:]
+    ours = [m for m in texts if m.text.startswith("asvpilot tracking")]
+    assert ours, [m.text for m in texts]  # routed to the GCS link either way
+    active = [m for m in ours if m.get_srcSystem() == vehicle]  # what QGroundControl shows
+    assert vehicle == 1 and bool(active) is shown
+    assert all(m.get_srcComponent() == 191 for m in ours)
