@@ -1,8 +1,8 @@
 # Field deployment example: companion computer wired to the autopilot's TELEM2 UART.
-# ArduPilot side: SERIAL2_PROTOCOL=2 (MAVLink 2), SERIAL2_BAUD=921, SYSID_MYGCS=255 (or set
-# link.sysid to the GCS id you use), FRAME_CLASS=2 (boat) with an omni motor layout,
-# PILOT_STEER_TYPE=3, RC_OVERRIDE_TIME as your failsafe, RCMAP_THROTTLE/ROLL/YAW matching
-# encoder.rc_channels below. See docs/service.md.
+# ArduPilot side: ardupilot-rover-boat.parm beside this file (docs/ardupilot.md), plus
+# SERIAL2_PROTOCOL=2 (MAVLink 2) and SERIAL2_BAUD=921; `asvpilot --check` verifies them.
+# To make the ground station show the service's messages (docs/operator.md, "Identity"): set
+# link.sysid to the vehicle's sysid (1) and MAV_GCS_SYSID (older: SYSID_MYGCS) to 1.
 link:
   connect: /dev/ttyAMA0:921600
   sysid: 255
