@@ -46,6 +46,7 @@ from asvpilot.service import messages
 from asvpilot.service.arming import StartupCommands
 from asvpilot.service.config import ServiceConfig
 from asvpilot.service.feedback import RcFeedback
+from asvpilot.service.reporting import ReasonReporter
 from asvpilot.service.safety import (
     EXIT_NO_VEHICLE,
     PolicyInputs,
@@ -205,6 +206,8 @@ class BridgeCore:
             f"no HEARTBEAT from sysid {cfg.link.vehicle_sysid} on {self.link_name} - is the "
             "vehicle or `asvpilot-sim sitl` running?"
         )
+        self.reporter = ReasonReporter()
+        self.statustext_id = 0
         self.stop: int | None = None
         """Set once the core asked to stop (the exit code)."""
         self._out = CoreOutput()
@@ -236,10 +239,20 @@ class BridgeCore:
 
     def _on_transition(self, text: str) -> None:
         self._log(text)
-        new = self.safety.state
-        warn = new is ServiceState.FAILSAFE
+        self.reporter.transition(self.safety.entered_at, self.safety.reason)
+        self._statustext(f"asvpilot {self.safety.state.value}: {self.safety.reason}")
+
+    def _statustext(self, text: str) -> None:
+        """To the GCS: WARNING in FAILSAFE, INFO otherwise; long text in MAVLink 2 chunks."""
+        warn = self.safety.state is ServiceState.FAILSAFE
         sev = mavlink.MAV_SEVERITY_WARNING if warn else mavlink.MAV_SEVERITY_INFO
-        self._send(messages.statustext(sev, f"asvpilot {new.value}: {self.safety.reason}"))
+        self.statustext_id += 1
+        self._out.messages += messages.statustext(sev, text, self.statustext_id)
+
+    def _notice(self, text: str) -> None:
+        """Something the operator should hear of once: log line and STATUSTEXT."""
+        self._log(text)
+        self._statustext(f"asvpilot: {text}")
 
     def neutral(self) -> Any:
         """The all-zero setpoint; never raises."""
@@ -396,10 +409,14 @@ class BridgeCore:
                 self.tracker.controller.set_learning(False)
                 if self.feedback is not None:
                     self.feedback.reset()
-        elif d.reason and d.reason != sm.reason and st is not ServiceState.TRACKING:
-            # READY / WAITING / FAILSAFE: say what it waits for now, once per change
+        elif d.reason and st is not ServiceState.TRACKING:
+            # READY / WAITING / FAILSAFE: say what it waits for once per cause (its numbers
+            # change every tick), then a summary every 10 s while it lasts (reporting.py)
             sm.reason = d.reason
-            self._log(f"{st.value}: {d.reason}")
+            line = self.reporter.update(now, st.value, d.reason)
+            if line is not None:
+                self._log(line)
+                self._statustext(f"asvpilot {line}")
         for m in self.startup.run(now, d):
             self._send(m)
 

@@ -21,7 +21,7 @@ __all__ = [
 ]
 
 STATUSTEXT_LEN = 50
-"""STATUSTEXT.text holds 50 characters (longer text is cut)."""
+"""STATUSTEXT.text holds 50 characters (longer text goes in chunks: :func:`statustext`)."""
 
 
 def heartbeat() -> Any:
@@ -44,11 +44,25 @@ def command_long(target_sysid: int, target_compid: int, command: int, *params: f
     return mavlink.MAVLink_command_long_message(target_sysid, target_compid, command, 0, *p)
 
 
-def statustext(severity: int, text: str) -> Any:
-    """STATUSTEXT of ``text`` (ASCII, cut at :data:`STATUSTEXT_LEN`)."""
-    return mavlink.MAVLink_statustext_message(
-        severity, text[:STATUSTEXT_LEN].encode("ascii", "replace")
-    )
+#: At most this many chunks per text (400 characters; a longer reason is cut).
+STATUSTEXT_MAX_CHUNKS = 8
+
+
+def statustext(severity: int, text: str, text_id: int = 0) -> list[Any]:
+    """STATUSTEXT messages for ``text`` (ASCII): one when it fits in
+    :data:`STATUSTEXT_LEN` characters, else MAVLink 2 chunks with ``id = text_id`` (1-65535)
+    and ``chunk_seq`` 0, 1, ..., which MAVProxy and QGroundControl reassemble. A chunk
+    shorter than 50 characters ends the text; a full last chunk is followed by an empty one."""
+    data = text.encode("ascii", "replace")[: STATUSTEXT_LEN * STATUSTEXT_MAX_CHUNKS]
+    if len(data) <= STATUSTEXT_LEN:
+        return [mavlink.MAVLink_statustext_message(severity, data)]
+    parts = [data[i : i + STATUSTEXT_LEN] for i in range(0, len(data), STATUSTEXT_LEN)]
+    if len(parts[-1]) == STATUSTEXT_LEN:
+        parts.append(b"")
+    tid = (text_id - 1) % 65535 + 1  # 0 means "not chunked"
+    return [
+        mavlink.MAVLink_statustext_message(severity, p, tid, seq) for seq, p in enumerate(parts)
+    ]
 
 
 def named_value_float(time_boot_ms: int, name: bytes, value: float) -> Any:

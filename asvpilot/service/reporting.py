@@ -4,30 +4,23 @@ While a cause lasts (a stale pose, a lost vehicle) its reason text changes every
 ("pose stale (0.52 s)", "(0.54 s)", ...). Printed per change, that was 77 lines for a 2 s
 outage and 554 in 45 s without the vehicle (issue 21), burying the transitions in the journal.
 :class:`ReasonReporter` keys a reason by its words (numbers taken out): a new key is a line;
-the same key again is not, except for one summary every ``summary_s`` with how long it has
-lasted and how many times it was seen. The console, the journal and STATUSTEXT all take their
-text from here.
-
-:func:`statustext_chunks`: a STATUSTEXT carries 50 characters; longer text goes as MAVLink 2
-chunks (same ``id``, ``chunk_seq`` 0, 1, ...), which MAVProxy and QGroundControl reassemble;
-the last chunk is shorter than 50 characters (or a 0-length one follows) so that the receiver
-knows the text ended.
+the same key again is not, except for a summary with how long it has lasted and how many
+times it was seen: ``summary_s`` (10 s) after it began, then at doubling intervals up to
+:data:`SUMMARY_MAX_S` (a cause that lasts an hour is not a line every 10 s either). A state
+change whose reason is the same cause (``vehicle lost: vehicle heartbeat lost (30 s)``
+after ``vehicle heartbeat lost (3 s)``) continues it rather than starting a new one. The console, the journal and STATUSTEXT all take their
+text from here (STATUSTEXT longer than 50 characters: :func:`asvpilot.service.messages.statustext`).
 """
 
 from __future__ import annotations
 
 import re
 from dataclasses import dataclass
-from typing import Any
 
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
+__all__ = ["ReasonReporter", "cause_key"]
 
-__all__ = ["STATUSTEXT_LEN", "ReasonReporter", "cause_key", "statustext_chunks"]
-
-STATUSTEXT_LEN = 50
-#: At most this many chunks per text (a 400-character reason is already too long to read).
-MAX_CHUNKS = 8
 SUMMARY_S = 10.0
+SUMMARY_MAX_S = 60.0
 
 _NUMBER = re.compile(r"[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?")
 
@@ -43,6 +36,11 @@ class _Cause:
     since: float
     count: int
     next_summary: float
+    interval: float
+
+    def same(self, key: str) -> bool:
+        """``key`` names this cause (a reason may carry a prefix: "vehicle lost: ...")."""
+        return key == self.key or self.key.endswith(": " + key) or key.endswith(": " + self.key)
 
 
 class ReasonReporter:
@@ -53,35 +51,32 @@ class ReasonReporter:
         self.cause: _Cause | None = None
         self.lines = 0
 
+    def _new(self, key: str, now: float) -> _Cause:
+        return _Cause(key, now, 1, now + self.summary_s, self.summary_s)
+
     def transition(self, now: float, reason: str) -> None:
-        """A state change was logged with ``reason``: that cause starts now."""
-        self.cause = _Cause(cause_key(reason), now, 1, now + self.summary_s)
+        """A state change was logged with ``reason``: a new cause, or the current one goes on
+        (its next summary no sooner than one interval after this line)."""
+        key = cause_key(reason)
+        c = self.cause
+        if c is not None and c.same(key):
+            c.key = key
+            c.next_summary = max(c.next_summary, now + c.interval)
+        else:
+            self.cause = self._new(key, now)
 
     def update(self, now: float, state: str, reason: str) -> str | None:
         """The line to log for ``reason`` in ``state`` now, or None (nothing new to say)."""
         key = cause_key(reason)
         c = self.cause
-        if c is None or c.key != key:
-            self.cause = _Cause(key, now, 1, now + self.summary_s)
+        if c is None or not c.same(key):
+            self.cause = self._new(key, now)
             self.lines += 1
             return f"{state}: {reason}"
         c.count += 1
         if now >= c.next_summary:
-            c.next_summary = now + self.summary_s
+            c.interval = min(2.0 * c.interval, SUMMARY_MAX_S)
+            c.next_summary = now + c.interval
             self.lines += 1
             return f"{state}: {reason} (for {now - c.since:.0f} s, seen {c.count} times)"
         return None
-
-
-def statustext_chunks(severity: int, text: str, text_id: int) -> list[Any]:
-    """STATUSTEXT messages for ``text``: one when it fits in 50 characters, else MAVLink 2
-    chunks with ``id = text_id`` (1-65535) and ``chunk_seq`` 0, 1, ..."""
-    data = text.encode("ascii", "replace")[: STATUSTEXT_LEN * MAX_CHUNKS]
-    if len(data) <= STATUSTEXT_LEN:
-        return [mavlink.MAVLink_statustext_message(severity, data)]
-    parts = [data[i : i + STATUSTEXT_LEN] for i in range(0, len(data), STATUSTEXT_LEN)]
-    if len(parts[-1]) == STATUSTEXT_LEN:
-        parts.append(b"")  # a full last chunk leaves the end unknown: say it with an empty one
-    return [
-        mavlink.MAVLink_statustext_message(severity, p, text_id, seq) for seq, p in enumerate(parts)
-    ]

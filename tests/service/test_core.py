@@ -196,14 +196,33 @@ def test_stream_negotiation_requests_until_the_rate_is_there() -> None:
     assert late == []  # at the asked rate: no more requests
 
 
+def _reassembled(msgs: list[Any]) -> list[str]:
+    """STATUSTEXT texts as a GCS shows them: chunks of one id joined in chunk_seq order."""
+    out: list[str] = []
+    open_id, parts = 0, []
+    for m in msgs:
+        if m.id == 0:
+            out.append(m.text)
+            continue
+        if m.id != open_id:
+            open_id, parts = m.id, []
+        parts.append(m.text)
+        if len(m.text) < 50:
+            out.append("".join(parts))
+            open_id = 0
+    return out
+
+
 def test_statustext_on_every_transition_and_named_values() -> None:
     run = make(config(safety={"stale_timeout_s": 0.3}))
     script = Script()
     drive(run, script, 0.0, 2.0)
     script.poses = False
     drive(run, script, 2.001, 2.6)
-    texts = [m.text for _, m in run.of("STATUSTEXT")]
+    texts = _reassembled([m for _, m in run.of("STATUSTEXT")])
     assert len(texts) == len(run.transitions())
+    # longer than 50 characters: sent whole, in MAVLink 2 chunks (issue 21)
+    assert "asvpilot ready: vehicle heartbeat and pose received; ready" in texts
     assert any(t.startswith("asvpilot failsafe: pose stale") for t in texts)
     assert any(t.startswith("asvpilot tracking:") for t in texts)
     sev = [m.severity for _, m in run.of("STATUSTEXT") if "failsafe" in m.text]
@@ -527,3 +546,36 @@ def test_with_an_allocation_the_controller_sees_the_delivered_tau() -> None:
     drive(box, Script(pose=(-5.0, -7.0, 0.8)), 0.0, 3.0)
     assert box.core.tracker.delivered_limits is None
     assert run.core.tracker.delivered_limits is not None
+
+
+def _state_lines(logs: list[str]) -> list[str]:
+    states = ("state ", "waiting-for-vehicle:", "ready:", "failsafe:", "tracking:")
+    return [line for line in logs if line.startswith(states)]
+
+
+def test_a_2_s_pose_outage_is_two_state_lines_enter_and_leave() -> None:
+    """Issue 21: 77 "failsafe: pose stale (0.52 s)", "(0.54 s)", ... lines for a 2 s outage."""
+    run = make()
+    script = Script(silent=lambda t: 5.0 <= t < 7.0)
+    drive(run, script, 0.0, 5.0)
+    before = len(run.logs)
+    drive(run, script, 5.0, 12.0)
+    lines = _state_lines(run.logs[before:])
+    assert len(lines) == 2, lines
+    assert lines[0].startswith("state tracking -> failsafe: pose stale")
+    assert lines[1].startswith("state failsafe -> tracking: cause cleared")
+    texts = _reassembled([m for t, m in run.of("STATUSTEXT") if t >= 5.0])
+    assert len(texts) == 2  # the GCS hears the same two
+
+
+def test_a_45_s_vehicle_loss_is_at_most_5_state_lines_with_summaries() -> None:
+    """Issue 21: 554 "vehicle heartbeat lost (3.1 s)", "(3.2 s)", ... lines in 45 s."""
+    run = make(config(safety={"vehicle_timeout_s": 120.0}))
+    script = Script(silent=lambda t: t >= 5.0)
+    drive(run, script, 0.0, 5.0)
+    before = len(run.logs)
+    drive(run, script, 5.0, 50.0)
+    lines = _state_lines(run.logs[before:])
+    assert 2 <= len(lines) <= 5, lines
+    assert any("for 10 s" in line for line in lines)  # a summary while the cause lasts
+    assert any("-> waiting-for-vehicle" in line for line in lines)

@@ -5,7 +5,8 @@ from __future__ import annotations
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from asvpilot.link.codec import MavCodec
-from asvpilot.service.reporting import ReasonReporter, cause_key, statustext_chunks
+from asvpilot.service.messages import statustext as statustext_chunks
+from asvpilot.service.reporting import ReasonReporter, cause_key
 
 
 def test_a_reason_whose_numbers_change_every_tick_is_one_line_plus_summaries() -> None:
@@ -16,9 +17,24 @@ def test_a_reason_whose_numbers_change_every_tick_is_one_line_plus_summaries() -
         line = rep.update(t, "waiting-for-vehicle", f"vehicle heartbeat lost ({3.0 + t:.1f} s)")
         if line:
             lines.append(line)
-    assert len(lines) == 5  # the first, then one every 10 s
+    assert len(lines) == 3  # the first, then summaries at 10 s and 30 s (doubling)
     assert lines[0] == "waiting-for-vehicle: vehicle heartbeat lost (3.0 s)"
     assert "(for 10 s, seen 501 times)" in lines[1]
+    assert "(for 30 s, seen 1501 times)" in lines[2]
+
+
+def test_summaries_of_a_long_cause_are_capped_at_a_minute() -> None:
+    rep = ReasonReporter()
+    said = [t for t in range(3600) if rep.update(float(t), "failsafe", f"pose stale ({t} s)")]
+    assert said[:5] == [0, 10, 30, 70, 130] and said[5] - said[4] == 60
+    assert len(said) < 70  # an hour: about one a minute, not 360
+
+
+def test_a_state_change_with_the_same_cause_continues_it() -> None:
+    rep = ReasonReporter()
+    assert rep.update(0.0, "failsafe", "vehicle heartbeat lost (3.0 s)")
+    rep.transition(27.0, "vehicle lost: vehicle heartbeat lost (30.0 s)")
+    assert rep.update(27.02, "waiting-for-vehicle", "vehicle heartbeat lost (30.0 s)") is None
 
 
 def test_a_new_cause_is_said_at_once() -> None:
