@@ -8,8 +8,9 @@ the same key again is not, except for a summary with how long it has lasted and 
 times it was seen: ``summary_s`` (10 s) after it began, then at doubling intervals up to
 :data:`SUMMARY_MAX_S` (a cause that lasts an hour is not a line every 10 s either). A state
 change whose reason is the same cause (``vehicle lost: vehicle heartbeat lost (30 s)``
-after ``vehicle heartbeat lost (3 s)``) continues it rather than starting a new one. The console, the journal and STATUSTEXT all take their
-text from here (STATUSTEXT longer than 50 characters: :func:`asvpilot.service.messages.statustext`).
+after ``vehicle heartbeat lost (3 s)``) continues it rather than starting a new one. The
+console, the journal and STATUSTEXT all take their text from here (STATUSTEXT longer than
+50 characters: :func:`asvpilot.service.messages.statustext`).
 """
 
 from __future__ import annotations
