@@ -55,6 +55,14 @@ class LinkConfig:
     stream_hz: float = param(
         50.0, gt=0.0, le=1000.0, unit="Hz", doc="rate requested for LOCAL_POSITION_NED and ATTITUDE"
     )
+    min_stream_hz: float = param(
+        10.0,
+        gt=0.0,
+        le=1000.0,
+        unit="Hz",
+        doc="below this negotiated LOCAL_POSITION_NED / ATTITUDE rate the service says so and "
+        "does not track (an autopilot may refuse stream_hz: it steps down to what is accepted)",
+    )
     feedback_hz: float = param(
         5.0,
         ge=0.0,

@@ -67,6 +67,8 @@ ATT = mavlink.MAVLINK_MSG_ID_ATTITUDE
 HEARTBEAT = mavlink.MAVLINK_MSG_ID_HEARTBEAT
 ACK = mavlink.MAVLINK_MSG_ID_COMMAND_ACK
 RC_CHANNELS = mavlink.MAVLINK_MSG_ID_RC_CHANNELS
+STALE_PERIODS = 3.0
+"""The stale timeout is at least this many periods of the negotiated pose rate."""
 
 
 @dataclass
@@ -197,6 +199,7 @@ class BridgeCore:
         self.streams = StreamRequests(
             cfg.link.stream_hz,
             Wanted("RC_CHANNELS", RC_CHANNELS, fb_hz) if rc and fb_hz > 0 else None,
+            min_hz=min(cfg.link.min_stream_hz, cfg.link.stream_hz),
         )
         self.phase = PhaseEstimator()
         self.fault = HeldFault()
@@ -307,6 +310,9 @@ class BridgeCore:
 
     def _on_ack(self, msg: Any, now: float) -> None:
         got = self.commands.on_ack(msg)
+        if got is not None and got[0] == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
+            for text in self.streams.on_ack(now, got[1]):
+                self._notice(text)
         if got is None or got[1] != mavlink.MAV_RESULT_ACCEPTED:
             return
         # taken now, so that a lockstep vehicle waiting for the first setpoint gets it at
@@ -351,7 +357,10 @@ class BridgeCore:
     def _housekeeping(self, now: float) -> None:
         self._out.messages += self.periodic.heartbeat(now)
         if self.vehicle.seen:
-            for w in self.streams.due(now):
+            w, notices = self.streams.due(now)
+            for text in notices:  # each once: a rate the autopilot refused, a stream too slow
+                self._notice(text)
+            if w is not None:
                 self._send(
                     self.commands.send(
                         now, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, w.msgid, 1e6 / w.hz
@@ -360,6 +369,14 @@ class BridgeCore:
         self.commands.expire(now)
 
     # ------------------------------------------------------------------ safety
+    def stale_timeout_s(self) -> float:
+        """``safety.stale_timeout_s``, or 3 periods of the negotiated pose rate when that is
+        longer: a pose stream the autopilot holds at a lower rate is not stale between
+        two of its messages (no flapping on a rate we asked for and did not get)."""
+        hz = self.streams.planned_hz()
+        base = self.cfg.safety.stale_timeout_s
+        return base if hz is None or hz <= 0 else max(base, STALE_PERIODS / hz)
+
     def inputs(self, now: float) -> PolicyInputs:
         """The facts the policy decides on, at ``now``."""
         s = self.cfg.safety
@@ -372,7 +389,8 @@ class BridgeCore:
             heartbeat_timeout_s=s.heartbeat_timeout_s,
             pose_complete=self.state.complete,
             pose_age_s=self.state.age(now),
-            stale_timeout_s=s.stale_timeout_s,
+            stale_timeout_s=self.stale_timeout_s(),
+            streams=self.streams.below_minimum(),
             armed=v.armed,
             mode_reason=mode_reason,
             conflict=self.conflict.active(now, self.state.conflict_t, s.conflict_hold_s),

@@ -15,7 +15,9 @@ Rules (pure, time passed in):
 - ACCEPTED: that is the negotiated rate. If the stream then arrives at less than 80 % of it,
   ask again (up to :data:`MAX_RETRIES` times, once per ``retry_s``); after that, step down
   one rung (the autopilot accepted what it cannot deliver).
-- No answer within ``ack_timeout_s``: counted as a try; after :data:`MAX_RETRIES` the next rung.
+- No answer within ``ack_timeout_s``: counted as a try (unless the stream then arrives at
+  the rate: taken as accepted); after :data:`MAX_RETRIES` the next rung. A stream that
+  already arrives at the rate wanted is not asked for at all.
 - The operator is told **once** per stream when the rate it runs at (accepted *and*
   delivered) differs from the one asked for (a notice: a log line and a STATUSTEXT), and
   once when it falls below ``min_hz`` (``below_minimum`` names it; the service does not
@@ -70,6 +72,8 @@ class _Stream:
     refused: list[str] = field(default_factory=list)
     """'50 Hz DENIED', ... in order (bounded by the ladder)."""
     exhausted: bool = False
+    delivered: bool = False
+    """The accepted rate has been seen to arrive."""
     told: float | None = None
     """The rate the operator was last told about."""
     told_minimum: bool = False
@@ -101,6 +105,7 @@ class StreamNegotiator:
         self.next_check: dict[str, float] = {}
         self.requests = 0
         self.refusals = 0
+        self._turn = 0
 
     # ------------------------------------------------------------------ decisions
     def poll(
@@ -112,19 +117,27 @@ class StreamNegotiator:
             name, hz, sent = self.in_flight
             if now - sent < self.ack_timeout_s:
                 return None, notices
-            self.in_flight = None  # unanswered: a try that did not work
+            self.in_flight = None  # unanswered: a try that did not work, unless it arrives
             s = self.streams[name]
-            if s.tries >= MAX_RETRIES:
+            if delivered_hz(name) >= DELIVERED_FRACTION * hz:
+                s.accepted_hz = hz
+                s.tries = 0
+            elif s.tries >= MAX_RETRIES:
                 s.refused.append(f"{hz:g} Hz unanswered")
                 self._step_down(s)
                 notices += self._notices(s)
-        for s in self.streams.values():
+        order = list(self.streams.values())
+        order = order[self._turn :] + order[: self._turn]  # round robin: none starves
+        for s in order:
             if s.exhausted or now < self.next_check.get(s.name, 0.0):
                 continue
             got = delivered_hz(s.name)
+            if s.accepted_hz is None and got >= DELIVERED_FRACTION * s.asking_hz:
+                s.accepted_hz = s.asking_hz  # it arrives as wanted: nothing to ask
             if s.accepted_hz is not None:
                 if got >= DELIVERED_FRACTION * s.accepted_hz:
                     s.undelivered = 0
+                    s.delivered = True
                     notices += self._notices(s)
                     continue
                 if s.undelivered >= MAX_RETRIES:  # accepted, never delivered: ask for less
@@ -140,6 +153,7 @@ class StreamNegotiator:
             s.tries += 1
             self.next_check[s.name] = now + self.retry_s
             self.in_flight = (s.name, s.asking_hz, now)
+            self._turn = (list(self.streams).index(s.name) + 1) % len(self.streams)
             self.requests += 1
             return StreamRequest(s.msgid, s.name, s.asking_hz), notices
         return None, notices
@@ -154,6 +168,7 @@ class StreamNegotiator:
         if result == _ACCEPTED:
             if s.accepted_hz != hz:
                 s.undelivered = 0
+                s.delivered = False
             s.accepted_hz = hz
             s.tries = 0
             self.next_check[name] = now + self.retry_s  # give it time to arrive
@@ -181,7 +196,8 @@ class StreamNegotiator:
             out.append(f"stream {s.name}: {rate:g} Hz (asked {s.wanted_hz:g} Hz; {why})")
         if s.exhausted and s.told != -1.0:
             s.told = -1.0
-            out.append(f"stream {s.name}: every rate refused ({', '.join(s.refused[-3:])})")
+            what = "never delivered" if "delivered" in " ".join(s.refused) else "refused"
+            out.append(f"stream {s.name}: {what} at any rate ({', '.join(s.refused[-3:])})")
         if not s.told_minimum and s.name in self.pose and self.min_hz > 0:
             low = s.exhausted or (rate is not None and rate < self.min_hz)
             if low:
@@ -205,7 +221,8 @@ class StreamNegotiator:
         return min(r for r in rates if r is not None)
 
     def below_minimum(self) -> str:
-        """'' or why the pose streams are too slow to track (names the stream and rate)."""
+        """'' or why the negotiated pose streams are too slow to track: refused at every
+        rate, or accepted below ``min_hz`` (names the stream and rate)."""
         for p in self.pose:
             s = self.streams[p]
             if s.exhausted:
@@ -214,10 +231,18 @@ class StreamNegotiator:
                 return f"stream {p} at {s.accepted_hz:g} Hz, below the minimum {self.min_hz:g} Hz"
         return ""
 
+    def negotiating(self) -> str:
+        """'' or the first pose stream whose rate is not settled yet (accepted and seen)."""
+        for p in self.pose:
+            s = self.streams[p]
+            if not s.exhausted and (s.accepted_hz is None or not s.delivered):
+                return p
+        return ""
+
     def reset(self) -> None:
         """The vehicle rebooted: its stream settings are gone, negotiate again."""
         for s in self.streams.values():
-            s.asking_hz, s.accepted_hz, s.exhausted = s.wanted_hz, None, False
+            s.asking_hz, s.accepted_hz, s.exhausted, s.delivered = s.wanted_hz, None, False, False
             s.tries = s.undelivered = 0
             s.refused.clear()
         self.in_flight = None

@@ -97,6 +97,8 @@ class PolicyInputs:
     """The configuration asks to arm, the vehicle is disarmed and arming is allowed."""
     vehicle_restarted: bool = False
     """The vehicle rebooted and tracking has not run since."""
+    streams: str = ""
+    """'' or why the negotiated pose streams are too slow to track (names stream and rate)."""
 
 
 @dataclass(frozen=True)
@@ -129,6 +131,8 @@ def blocker(i: PolicyInputs) -> str:
         return i.conflict
     if i.fault:
         return i.fault
+    if i.streams:
+        return i.streams
     if not i.armed:
         if i.disarm_latched:
             return "vehicle disarmed by the operator (service will not re-arm; arm from the GCS)"

@@ -5,8 +5,8 @@
   is addressed to us and for a command we sent in the last :data:`ACK_WINDOW_S` (docs/security.md,
   D2); every refusal is counted under a key from a fixed set.
 - :class:`StreamRequests` asks for LOCAL_POSITION_NED and ATTITUDE at ``link.stream_hz`` (and
-  the feedback stream, when there is one) with SET_MESSAGE_INTERVAL, again every second until
-  the observed rate reaches 80 % of the request.
+  the feedback stream, when there is one) with SET_MESSAGE_INTERVAL and steps down to the
+  highest rate the autopilot accepts and delivers (:mod:`asvpilot.service.negotiation`).
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from asvpilot.service.config import LinkConfig
 from asvpilot.service.messages import command_long
+from asvpilot.service.negotiation import StreamNegotiator
 
 __all__ = ["ACK_WINDOW_S", "OUR_COMMANDS", "Commands", "RateMeter", "StreamRequests", "Wanted"]
 
@@ -32,7 +33,6 @@ OUR_COMMANDS = {
     mavlink.MAV_CMD_COMPONENT_ARM_DISARM: "ARM_DISARM",
 }
 ACK_WINDOW_S = 5.0
-FEEDBACK_REQUESTS_MAX = 5
 
 
 class RateMeter:
@@ -51,6 +51,13 @@ class RateMeter:
         self.last_seen[mtype] = now
         while q and q[0] < now - self.window:
             q.popleft()
+
+    def latest_hz(self, mtype: str) -> float:
+        """The rate the last two messages of ``mtype`` imply (0 with fewer than two)."""
+        q = self.times.get(mtype)
+        if not q or len(q) < 2 or q[-1] <= q[-2]:
+            return 0.0
+        return 1.0 / (q[-1] - q[-2])
 
     def rate(self, mtype: str, now: float) -> float:
         q = self.times.get(mtype)
@@ -118,45 +125,65 @@ class Wanted:
 
 
 class StreamRequests:
-    """Re-requests each wanted stream every second while it arrives below 80 % of its rate.
-
-    ``feedback`` (optional) is asked at most :data:`FEEDBACK_REQUESTS_MAX` times per vehicle
-    boot: a vehicle that does not have it must not be asked forever.
+    """The streams we need, negotiated (:class:`~asvpilot.service.negotiation.StreamNegotiator`):
+    LOCAL_POSITION_NED and ATTITUDE at ``state_hz`` (stepping down to what the autopilot
+    accepts and delivers, never below ``min_hz`` without saying so), and the optional
+    ``feedback`` stream. One SET_MESSAGE_INTERVAL is in flight at a time, so that its
+    COMMAND_ACK (which does not name the message) answers the right request.
     """
 
-    def __init__(self, state_hz: float, feedback: Wanted | None) -> None:
+    def __init__(self, state_hz: float, feedback: Wanted | None, *, min_hz: float = 0.0) -> None:
         self.wanted = (
             Wanted("LOCAL_POSITION_NED", mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, state_hz),
             Wanted("ATTITUDE", mavlink.MAVLINK_MSG_ID_ATTITUDE, state_hz),
         )
         self.feedback = feedback
+        streams = {w.mtype: (w.msgid, w.hz) for w in self.wanted}
+        if feedback is not None:
+            streams[feedback.mtype] = (feedback.msgid, feedback.hz)
+        self.negotiator = StreamNegotiator(streams, min_hz=min_hz)
         self.rates = RateMeter()
-        self.ok: set[int] = set()
-        self.feedback_requests = 0
-        self.next_request = 0.0
+        self.fast: set[str] = set()
+        """Pose streams that have arrived at ``min_hz`` or faster at least once."""
 
     def reset(self) -> None:
         """The vehicle rebooted: its intervals are gone, ask again from scratch."""
-        self.ok.clear()
-        self.feedback_requests = 0
-        self.next_request = 0.0
+        self.negotiator.reset()
+        self.fast.clear()
 
-    def due(self, now: float) -> list[Wanted]:
-        """The streams to request now (none more than once a second)."""
-        if now < self.next_request:
-            return []
-        self.next_request = now + 1.0
-        wanted = list(self.wanted)
-        if self.feedback is not None and self.feedback_requests < FEEDBACK_REQUESTS_MAX:
-            wanted.append(self.feedback)
-        out = []
-        for w in wanted:
-            rate = self.rates.rate(w.mtype, now)
-            if rate >= 0.8 * w.hz:
-                self.ok.add(w.msgid)
-            elif w.msgid not in self.ok or rate < 0.5 * w.hz:
-                self.ok.discard(w.msgid)
-                out.append(w)
-                if w is self.feedback:
-                    self.feedback_requests += 1
-        return out
+    def due(self, now: float) -> tuple[Wanted | None, list[str]]:
+        """The stream to request now (at most one in flight) and notices for the operator."""
+        req, notices = self.negotiator.poll(now, lambda m: self.rates.rate(m, now))
+        if req is None:
+            return None, notices
+        return Wanted(req.name, req.msgid, req.hz), notices
+
+    def on_ack(self, now: float, result: int) -> list[str]:
+        """The COMMAND_ACK of our SET_MESSAGE_INTERVAL (accepted or not)."""
+        return self.negotiator.on_ack(now, result)
+
+    def planned_hz(self) -> float | None:
+        """The negotiated rate of the pose streams (None until both are settled)."""
+        return self.negotiator.planned_hz()
+
+    def below_minimum(self) -> str:
+        """'' or why the pose streams are too slow to track, naming the stream and rate:
+        once negotiated, the negotiated rate; before, the rate the last two messages of a
+        stream imply (so that a ~1 Hz default stream does not start tracking that then
+        falls into FAILSAFE between two poses while a faster rate is being asked for)."""
+        why = self.negotiator.below_minimum()
+        if why:
+            return why
+        name = self.negotiator.negotiating()
+        if name and name not in self.fast:
+            hz = self.rates.latest_hz(name)
+            if hz >= self.negotiator.min_hz:
+                self.fast.add(name)  # it has come fast enough once: no longer a reason
+            elif hz == 0.0:
+                return f"measuring the {name} rate"
+            else:
+                return (
+                    f"waiting for the {name} rate: {hz:.1f} Hz so far, asking "
+                    f"{self.negotiator.streams[name].asking_hz:g} Hz"
+                )
+        return ""

@@ -14,7 +14,7 @@ from asvpilot.runlog import SEGMENT_COLUMNS
 from asvpilot.service.safety import PolicyInputs, ServiceState, decide
 from asvpilot.service.vehicle_link import Latch
 
-from .virtual import Script, att, config, drive, heartbeat, lp, make
+from .virtual import Run, Script, att, config, drive, heartbeat, lp, make
 
 W = SEGMENT_COLUMNS.index("w_norm")
 SEG = SEGMENT_COLUMNS.index("segment")
@@ -173,10 +173,67 @@ def test_segments_and_per_segment_metrics() -> None:
     assert m["segment"] == 2 and m["steps"] == sum(1 for r in run.rows if r[SEG] == 2)
 
 
-def test_stream_negotiation_requests_until_the_rate_is_there() -> None:
+class RoverStreams:
+    """Answers SET_MESSAGE_INTERVAL like a default ArduPilot Rover (SCHED_LOOP_RATE 50:
+    DENIED above 40 Hz) and streams the pose pair at what it accepted (1 Hz before)."""
+
+    def __init__(self, run: Run, script: Script, limit_hz: float = 40.0) -> None:
+        self.run, self.script, self.limit_hz = run, script, limit_hz
+        self.seen = 0
+        self.denied: list[tuple[int, float]] = []
+
+    def __call__(self, t: float) -> list[Any]:
+        out = []
+        new, self.seen = self.run.sent[self.seen :], len(self.run.sent)
+        for _, m in new:
+            if m.get_type() != "COMMAND_LONG" or m.command != mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
+                continue
+            hz = 1e6 / m.param2
+            if hz > self.limit_hz:
+                result = mavlink.MAV_RESULT_DENIED
+                self.denied.append((int(m.param1), hz))
+            else:
+                result = mavlink.MAV_RESULT_ACCEPTED
+                if int(m.param1) in (30, 32):
+                    self.script.rate_hz = hz
+            out.append(mavlink.MAVLink_command_ack_message(m.command, result, 0, 0, 255, 191))
+        return out
+
+
+def test_a_default_rover_denies_50_hz_the_service_takes_40_says_so_once_and_does_not_flap() -> None:
     run = make()
-    script = Script(rate_hz=5.0)  # the vehicle streams too slowly
-    drive(run, script, 0.0, 3.0)
+    script = Script(rate_hz=1.0)  # the firmware's default stream rate
+    rover = RoverStreams(run, script)
+    drive(run, script, 0.0, 30.0, extra=rover)
+    assert rover.denied == [(32, 50.0), (30, 50.0)]  # one refusal per stream, not 236
+    assert run.core.streams.planned_hz() == 40.0 and script.rate_hz == 40.0
+    said = [line for line in run.logs if line.startswith(("stream LOCAL", "stream ATT"))]
+    assert said == [
+        "stream LOCAL_POSITION_NED: 40 Hz (asked 50 Hz; 50 Hz DENIED)",
+        "stream ATTITUDE: 40 Hz (asked 50 Hz; 50 Hz DENIED)",
+    ]
+    texts = _reassembled([m for _, m in run.of("STATUSTEXT")])
+    assert "asvpilot: stream ATTITUDE: 40 Hz (asked 50 Hz; 50 Hz DENIED)" in texts
+    # tracking from the moment the pose arrives at 40 Hz, one segment, no failsafe
+    assert [tr[2] for tr in run.transitions()] == ["ready", "tracking"]
+    assert {r[SEG] for r in run.rows} == {1} and len(run.rows) > 25 * 50 * 0.9
+
+
+def test_below_the_minimum_stream_rate_the_service_names_it_and_does_not_track() -> None:
+    run = make()
+    script = Script(rate_hz=1.0)
+    drive(run, script, 0.0, 30.0, extra=RoverStreams(run, script, limit_hz=4.0))
+    assert run.core.streams.planned_hz() == 2.0
+    reason = run.core.safety.reason
+    assert "stream LOCAL_POSITION_NED at 2 Hz, below the minimum 10 Hz" in reason
+    assert "tracking" not in [tr[2] for tr in run.transitions()]
+    assert sum("below the minimum 10 Hz: not tracking" in line for line in run.logs) == 2
+
+
+def test_stream_requests_go_one_at_a_time_and_stop_when_the_rate_is_there() -> None:
+    run = make()
+    script = Script(rate_hz=5.0)  # the vehicle streams too slowly and answers nothing
+    drive(run, script, 0.0, 10.0)
     reqs = [
         (t, int(m.param1), m.param2)
         for t, m in run.of("COMMAND_LONG")
@@ -184,8 +241,8 @@ def test_stream_negotiation_requests_until_the_rate_is_there() -> None:
     ]
     ids = {i for _, i, _ in reqs}
     assert ids == {32, 30, 65}  # the pose pair and the RC_CHANNELS feedback
-    assert {p for _, i, p in reqs if i in (30, 32)} == {1e6 / 50.0}
-    assert len([1 for _, i, _ in reqs if i == 32]) >= 2  # repeated every second
+    assert all(b[0] - a[0] >= 1.5 - 1e-6 for a, b in itertools.pairwise(reqs))  # one in flight
+    assert reqs[0][2] == 1e6 / 50.0
     run2 = make()
     drive(run2, Script(rate_hz=50.0), 0.0, 3.0)
     late = [
@@ -222,7 +279,10 @@ def test_statustext_on_every_transition_and_named_values() -> None:
     texts = _reassembled([m for _, m in run.of("STATUSTEXT")])
     assert len(texts) == len(run.transitions())
     # longer than 50 characters: sent whole, in MAVLink 2 chunks (issue 21)
-    assert "asvpilot ready: vehicle heartbeat and pose received; ready" in texts
+    assert any(
+        t.startswith("asvpilot ready: vehicle heartbeat and pose received; ") and len(t) > 50
+        for t in texts
+    )
     assert any(t.startswith("asvpilot failsafe: pose stale") for t in texts)
     assert any(t.startswith("asvpilot tracking:") for t in texts)
     sev = [m.severity for _, m in run.of("STATUSTEXT") if "failsafe" in m.text]

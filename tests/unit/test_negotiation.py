@@ -52,11 +52,11 @@ def test_a_default_rover_denies_50_hz_and_the_service_settles_on_40_telling_once
         "stream ATTITUDE: 40 Hz (asked 50 Hz; 50 Hz DENIED)",
     ]
     # one refusal per stream, then quiet: no stream of requests for 60 s (issue: 236 refused)
-    assert ap.requests == [
-        ("LOCAL_POSITION_NED", 50.0),
-        ("LOCAL_POSITION_NED", 40.0),
-        ("ATTITUDE", 50.0),
+    assert sorted(ap.requests) == [
         ("ATTITUDE", 40.0),
+        ("ATTITUDE", 50.0),
+        ("LOCAL_POSITION_NED", 40.0),
+        ("LOCAL_POSITION_NED", 50.0),
     ]
     assert neg.below_minimum() == ""
 
@@ -95,14 +95,14 @@ def test_unsupported_everywhere_ends_the_ladder() -> None:
             self.requests.append((name, hz))
             return UNSUPPORTED
 
-    ap = Never(limit_hz=0.0)
+    ap = Never(limit_hz=0.0, default_hz=0.0)  # and nothing arrives
     neg = StreamNegotiator({"LOCAL_POSITION_NED": (32, 50.0)}, pose=("LOCAL_POSITION_NED",),
                            min_hz=1.0)  # fmt: skip
     notices = _run(ap, 60.0, neg)
     assert len(ap.requests) <= 12  # bounded by the ladder
     assert neg.planned_hz() is None
     assert "refused at every rate" in neg.below_minimum()
-    assert any("every rate refused" in n for n in notices)
+    assert any("refused at any rate" in n for n in notices)
 
 
 def test_no_answer_is_retried_then_stepped_down() -> None:
