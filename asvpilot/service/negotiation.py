@@ -231,13 +231,14 @@ class StreamNegotiator:
                 return f"stream {p} at {s.accepted_hz:g} Hz, below the minimum {self.min_hz:g} Hz"
         return ""
 
-    def negotiating(self) -> str:
-        """'' or the first pose stream whose rate is not settled yet (accepted and seen)."""
-        for p in self.pose:
-            s = self.streams[p]
-            if not s.exhausted and (s.accepted_hz is None or not s.delivered):
-                return p
-        return ""
+    def negotiating(self) -> list[str]:
+        """The pose streams whose rate is not settled yet (accepted and seen to arrive)."""
+        return [
+            p
+            for p in self.pose
+            if not self.streams[p].exhausted
+            and (self.streams[p].accepted_hz is None or not self.streams[p].delivered)
+        ]
 
     def reset(self) -> None:
         """The vehicle rebooted: its stream settings are gone, negotiate again."""

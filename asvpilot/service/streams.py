@@ -174,8 +174,9 @@ class StreamRequests:
         why = self.negotiator.below_minimum()
         if why:
             return why
-        name = self.negotiator.negotiating()
-        if name and name not in self.fast:
+        for name in self.negotiator.negotiating():  # every one of the pair, not the first
+            if name in self.fast:
+                continue
             hz = self.rates.latest_hz(name)
             if hz >= self.negotiator.min_hz:
                 self.fast.add(name)  # it has come fast enough once: no longer a reason

@@ -639,3 +639,17 @@ def test_a_45_s_vehicle_loss_is_at_most_5_state_lines_with_summaries() -> None:
     assert 2 <= len(lines) <= 5, lines
     assert any("for 10 s" in line for line in lines)  # a summary while the cause lasts
     assert any("-> waiting-for-vehicle" in line for line in lines)
+
+
+def test_tracking_waits_until_both_pose_streams_come_fast_enough() -> None:
+    """Found by the loopback test: LOCAL_POSITION_NED at 40 Hz while ATTITUDE was still at
+    its 1 Hz default started tracking, and the pair went stale (a second segment)."""
+    run = make()
+    core = run.core
+    core.streams.rates.hit("LOCAL_POSITION_NED", 0.0)
+    core.streams.rates.hit("LOCAL_POSITION_NED", 0.025)  # 40 Hz
+    core.streams.rates.hit("ATTITUDE", 0.0)
+    core.streams.rates.hit("ATTITUDE", 1.0)  # 1 Hz
+    assert (
+        core.streams.below_minimum() == "waiting for the ATTITUDE rate: 1.0 Hz so far, asking 50 Hz"
+    )
