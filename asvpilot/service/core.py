@@ -377,6 +377,15 @@ class BridgeCore:
         base = self.cfg.safety.stale_timeout_s
         return base if hz is None or hz <= 0 else max(base, STALE_PERIODS / hz)
 
+    def _pose_missing(self) -> str:
+        """The one state message that has never arrived while the other has ('' else)."""
+        lp, att = self.state.lp_rx > -math.inf, self.state.att_rx > -math.inf
+        if att and not lp:
+            return "LOCAL_POSITION_NED"
+        if lp and not att:
+            return "ATTITUDE"
+        return ""
+
     def inputs(self, now: float) -> PolicyInputs:
         """The facts the policy decides on, at ``now``."""
         s = self.cfg.safety
@@ -391,6 +400,7 @@ class BridgeCore:
             pose_age_s=self.state.age(now),
             stale_timeout_s=self.stale_timeout_s(),
             streams=self.streams.below_minimum(),
+            pose_missing=self._pose_missing(),
             armed=v.armed,
             mode_reason=mode_reason,
             conflict=self.conflict.active(now, self.state.conflict_t, s.conflict_hold_s),

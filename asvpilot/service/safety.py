@@ -99,6 +99,9 @@ class PolicyInputs:
     """The vehicle rebooted and tracking has not run since."""
     streams: str = ""
     """'' or why the negotiated pose streams are too slow to track (names stream and rate)."""
+    pose_missing: str = ""
+    """Which of LOCAL_POSITION_NED / ATTITUDE has not arrived yet ('' when both have, or
+    neither: the generic message then)."""
 
 
 @dataclass(frozen=True)
@@ -124,6 +127,13 @@ def blocker(i: PolicyInputs) -> str:
     if i.heartbeat_age_s > i.heartbeat_timeout_s:
         return f"vehicle heartbeat lost ({i.heartbeat_age_s:.1f} s)"
     if not i.pose_complete:
+        if i.pose_missing == "LOCAL_POSITION_NED":
+            return (
+                "waiting for the autopilot's position estimate: ATTITUDE arrives, "
+                "LOCAL_POSITION_NED does not (no EKF origin yet: GPS fix or SET_GPS_GLOBAL_ORIGIN)"
+            )
+        if i.pose_missing == "ATTITUDE":
+            return "waiting for ATTITUDE: LOCAL_POSITION_NED arrives, ATTITUDE does not"
         return "no pose yet (waiting for LOCAL_POSITION_NED and ATTITUDE)"
     if i.pose_age_s > i.stale_timeout_s:
         return f"pose stale ({i.pose_age_s:.2f} s)"

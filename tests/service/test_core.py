@@ -653,3 +653,18 @@ def test_tracking_waits_until_both_pose_streams_come_fast_enough() -> None:
     assert (
         core.streams.below_minimum() == "waiting for the ATTITUDE rate: 1.0 Hz so far, asking 50 Hz"
     )
+
+
+def test_attitude_without_position_says_it_waits_for_the_position_estimate() -> None:
+    """ArduPilot sends LOCAL_POSITION_NED only once its EKF has an origin (issue 21)."""
+    run = make()
+    for k in range(100):  # 2 s: heartbeats and attitude, no position
+        t = k * 0.02
+        if k % 50 == 0:
+            run.note(t, run.core.on_message(heartbeat(), t))
+        run.note(t, run.core.on_message(att(round(t * 1000)), t))
+        run.note(t, run.core.tick(t))
+    reason = run.core.safety.reason
+    assert "waiting for the autopilot's position estimate" in reason
+    assert "LOCAL_POSITION_NED does not" in reason
+    assert sum("position estimate" in line for line in run.logs) == 1  # said once
