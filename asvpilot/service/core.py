@@ -45,6 +45,7 @@ from asvpilot.link.setpoint import pwm_from_norm
 from asvpilot.service import messages
 from asvpilot.service.arming import StartupCommands
 from asvpilot.service.config import ServiceConfig
+from asvpilot.service.diagnosis import Diagnosis
 from asvpilot.service.feedback import RcFeedback
 from asvpilot.service.reporting import ReasonReporter
 from asvpilot.service.safety import (
@@ -210,6 +211,14 @@ class BridgeCore:
             "vehicle or `asvpilot-sim sitl` running?"
         )
         self.reporter = ReasonReporter()
+        self.diagnosis = Diagnosis(
+            our_sysid=cfg.link.sysid,
+            we_sign=cfg.link.signing_key_file is not None,
+            checks_gcs_sysid=cfg.encoder.type in ("rc_override", "manual_control"),
+        )
+        self.unsigned_rejected: Callable[[], int] = lambda: 0
+        """How many packets with the vehicle's ids failed our signature check (the shell's
+        endpoint counts them; the core never sees them)."""
         self.statustext_id = 0
         self.stop: int | None = None
         """Set once the core asked to stop (the exit code)."""
@@ -281,6 +290,7 @@ class BridgeCore:
 
     def _dispatch(self, msg: Any, now: float) -> None:
         self.streams.rates.hit(msg.get_type(), now)
+        self.diagnosis.on_vehicle_message(msg)
         mid = msg.get_msgId()
         if mid in (LPN, ATT):
             st = self.state
@@ -357,6 +367,10 @@ class BridgeCore:
     def _housekeeping(self, now: float) -> None:
         self._out.messages += self.periodic.heartbeat(now)
         if self.vehicle.seen:
+            link = self.cfg.link
+            self._out.messages += self.diagnosis.requests(
+                now, (link.vehicle_sysid, link.vehicle_compid)
+            )
             w, notices = self.streams.due(now)
             for text in notices:  # each once: a rate the autopilot refused, a stream too slow
                 self._notice(text)
@@ -393,20 +407,27 @@ class BridgeCore:
         mode_reason = ""
         if self.needs_manual and v.mode != MANUAL:
             mode_reason = f"vehicle not in MANUAL (mode {v.mode})"
+        dg = self.diagnosis
+        hint = dg.rejected_hint()
+        fault = self.fault.active(now)
+        if fault.startswith("vehicle ignores setpoints"):
+            fault += hint
         return PolicyInputs(
             heartbeat_age_s=v.heartbeat_age(now),
             heartbeat_timeout_s=s.heartbeat_timeout_s,
             pose_complete=self.state.complete,
             pose_age_s=self.state.age(now),
             stale_timeout_s=self.stale_timeout_s(),
-            streams=self.streams.below_minimum(),
+            streams=self.streams.below_minimum() or dg.gcs_sysid_blocker(),
             pose_missing=self._pose_missing(),
             armed=v.armed,
             mode_reason=mode_reason,
             conflict=self.conflict.active(now, self.state.conflict_t, s.conflict_hold_s),
-            fault=self.fault.active(now),
+            fault=fault,
+            disarmed_hint=hint,
             disarm_latched=v.latch is not Latch.NONE,
-            link_hint=self.link_hint,
+            link_hint=self.link_hint
+            + dg.waiting_hint(self.unsigned_rejected(), self.cfg.link.vehicle_sysid),
             since_start_s=now - self.started,
             vehicle_timeout_s=s.vehicle_timeout_s,
             restart_on_resume=self.cfg.control.restart_on_resume,

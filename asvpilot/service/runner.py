@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from asvpilot.link.codec import MavCodec, load_signing_key
-from asvpilot.link.endpoint import LinkEndpoint, PeerFilter
+from asvpilot.link.endpoint import UNSIGNED, LinkEndpoint, PeerFilter
 from asvpilot.link.transport import LinkError, OnData, Transport, open_transport
 from asvpilot.link.url import LinkUrl, parse_link_url
 from asvpilot.runlog import CsvLog, TlogWriter
@@ -90,6 +90,8 @@ class Service:
             clock=clock,
         )
         self.endpoint.transport.on_lost = self._on_link_lost
+        counters = codec.counters
+        self.core.unsigned_rejected = lambda: counters.rejected.get(UNSIGNED, 0)
         self.stop_event = asyncio.Event()
         self.exit_code = EXIT_OK
         self.scheduler: DeadlineScheduler | None = None

@@ -99,6 +99,8 @@ class PolicyInputs:
     """The vehicle rebooted and tracking has not run since."""
     streams: str = ""
     """'' or why the negotiated pose streams are too slow to track (names stream and rate)."""
+    disarmed_hint: str = ""
+    """Appended to "vehicle disarmed" when the evidence explains it (signing)."""
     pose_missing: str = ""
     """Which of LOCAL_POSITION_NED / ATTITUDE has not arrived yet ('' when both have, or
     neither: the generic message then)."""
@@ -146,7 +148,7 @@ def blocker(i: PolicyInputs) -> str:
     if not i.armed:
         if i.disarm_latched:
             return "vehicle disarmed by the operator (service will not re-arm; arm from the GCS)"
-        return "vehicle disarmed"
+        return "vehicle disarmed" + i.disarmed_hint
     if i.mode_reason:
         return i.mode_reason
     return ""

@@ -668,3 +668,57 @@ def test_attitude_without_position_says_it_waits_for_the_position_estimate() -> 
     assert "waiting for the autopilot's position estimate" in reason
     assert "LOCAL_POSITION_NED does not" in reason
     assert sum("position estimate" in line for line in run.logs) == 1  # said once
+
+
+# --- diagnosis hints (issue 21) ----------------------------------------------------------
+
+
+def _signed(msgs: list[Any]) -> list[Any]:
+    for m in msgs:
+        m._signed = True  # as pymavlink marks a packet that carried a signature
+    return msgs
+
+
+def test_a_signing_vehicle_and_an_unsigned_service_says_so_instead_of_just_disarmed() -> None:
+    run = make(config(safety={"arm": True}))
+    script = Script(armed=False)  # our ARM never lands: the vehicle rejects unsigned packets
+    drive(run, script, 0.0, 3.0, extra=lambda t: [])
+    plain = run.core.safety.reason
+    assert plain.endswith("vehicle disarmed")  # unsigned vehicle: no signing hint
+    run = make(config(safety={"arm": True}))
+    script2 = Script(armed=False)
+    orig = script2.due
+    script2.due = lambda t: _signed(orig(t))  # type: ignore[method-assign]
+    drive(run, script2, 0.0, 3.0)
+    reason = run.core.safety.reason
+    assert "the vehicle signs its packets and the service does not" in reason
+    assert "link.signing_key_file" in reason
+
+
+def test_a_signing_service_and_an_unsigned_vehicle_names_the_rejected_packets() -> None:
+    run = make(config(link={"signing_key_file": "key.bin"}))
+    run.core.unsigned_rejected = lambda: 42  # what the endpoint's signature check refused
+    drive(run, Script(silent=lambda t: True), 0.0, 1.0)
+    reason = run.core.safety.reason
+    assert "no HEARTBEAT from sysid 1" in reason
+    assert "42 packets with sysid 1's ids were unsigned or signed with another key" in reason
+
+
+def test_a_gcs_sysid_the_autopilot_does_not_take_overrides_from_blocks_tracking() -> None:
+    run = make()
+    script = Script()
+
+    def params(t: float) -> list[Any]:
+        reqs = [m for tt, m in run.sent if m.get_type() == "PARAM_REQUEST_READ" and tt <= t]
+        if reqs and not hasattr(params, "done"):
+            params.done = True  # type: ignore[attr-defined]
+            return [mavlink.MAVLink_param_value_message(b"SYSID_MYGCS", 42.0, 2, 20, 5)]
+        return []
+
+    drive(run, script, 0.0, 3.0, extra=params)
+    names = {m.param_id for _, m in run.of("PARAM_REQUEST_READ")}
+    assert names == {"MAV_GCS_SYSID", "SYSID_MYGCS"}  # current name and the older one
+    reason = run.core.safety.reason
+    assert "takes setpoints only from sysid 42 (SYSID_MYGCS), the service is sysid 255" in reason
+    assert "tracking" not in [tr[2] for tr in run.transitions()]
+    assert run.of("RC_CHANNELS_OVERRIDE") == []  # nothing sent that would be ignored
