@@ -169,7 +169,7 @@ async def _run_with_periodic(svc: Any, fn: Any, period_s: float) -> int:
     return code
 
 
-async def _run(cfg: Any, dashboard: bool) -> int:
+async def _run(cfg: Any, dashboard: bool, vehicle_hint: str | None = None) -> int:
     from asvpilot.service.runner import Service
 
     board = None
@@ -187,6 +187,8 @@ async def _run(cfg: Any, dashboard: bool) -> int:
             print(text, flush=True)
 
     svc = Service(cfg, log=log)
+    if vehicle_hint is not None:  # the caller knows better than "is the vehicle running?"
+        svc.core.link_hint = f"no HEARTBEAT yet from sysid {cfg.link.vehicle_sysid}: {vehicle_hint}"
     if board is not None:
 
         def frame() -> None:
@@ -234,7 +236,9 @@ def _print_summary(svc: Any) -> None:
         print(line, flush=True)
 
 
-def main(argv: list[str] | None = None) -> int:
+def main(argv: list[str] | None = None, *, vehicle_hint: str | None = None) -> int:
+    """``asvpilot ARGV``; ``vehicle_hint`` replaces the WAITING hint (``asvpilot-sim demo``
+    started the vehicle itself and says so)."""
     args = _parser().parse_args(argv)
     err = Console(stderr=True)
     if args.config_reference:
@@ -253,7 +257,7 @@ def main(argv: list[str] | None = None) -> int:
             return asyncio.run(run_check(cfg))
         console = Console(log_path=False)
         dashboard = console.is_terminal and not args.no_dashboard
-        return asyncio.run(_run(cfg, dashboard))
+        return asyncio.run(_run(cfg, dashboard, vehicle_hint))
     except (ConfigError, SigningKeyError, LinkUrlError) as exc:
         err.print(f"[red]error:[/red] {escape(str(exc))}", highlight=False)
         return EXIT_USAGE

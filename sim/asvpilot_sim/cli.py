@@ -505,7 +505,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
             argv.append("--no-dashboard")
         if args.run_dir:
             argv += ["--run-dir", args.run_dir]
-        return service_main(argv)
+        return service_main(argv, vehicle_hint=f"the demo's SITL (pid {sitl.pid}) is starting up")
     finally:
         sitl.terminate()
         try:

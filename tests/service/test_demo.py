@@ -35,10 +35,11 @@ def test_demo_runs_and_summarises(tmp_path: Path) -> None:
     assert proc.returncode == 0, proc.stderr + proc.stdout
     out = proc.stdout
     assert "state ready -> tracking" in out and "duration 6 s of tracking reached" in out
-    assert "asvpilot summary:" in out and "segment 1 of 1:" in out
+    # the demo started the SITL itself: it does not ask whether one is running (issue 21)
+    assert "sitl` running?" not in out
+    assert "asvpilot summary:" in out and "segment 1 of 1, controller nn:" in out
     # 6 s from 17.8 m off is convergence only: said so, no steady-state figure pretended
     assert "not converged in 6.0 s" in out and "steady state" not in out
-    assert "controller nn" in out
     (run,) = list(tmp_path.iterdir())
     assert {p.name for p in run.iterdir()} == {"service.csv", "traffic.tlog", "metrics.json"}
     rows = (run / "service.csv").read_text().splitlines()
