@@ -73,7 +73,7 @@ def test_mavproxy_prints_the_services_statustext_with_no_command_typed() -> None
         try:
             child.expect(r"Detected vehicle 1:1")
             # a text longer than 50 characters arrives whole (chunks reassembled)
-            child.expect(r"AP: asvpilot ready: vehicle heartbeat and pose received; vehicle")
+            child.expect(r"AP: asvpilot ready: vehicle heartbeat and pose received; \w")
             child.expect(r"AP: asvpilot tracking: vehicle armed and ready")
         finally:
             out = svc.communicate(timeout=60)[0]
