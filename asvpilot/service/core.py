@@ -200,7 +200,10 @@ class BridgeCore:
         self.streams = StreamRequests(
             cfg.link.stream_hz,
             Wanted("RC_CHANNELS", RC_CHANNELS, fb_hz) if rc and fb_hz > 0 else None,
-            min_hz=min(cfg.link.min_stream_hz, cfg.link.stream_hz),
+            # on_state (lockstep): the vehicle steps when we do, its rate is ours: no minimum
+            min_hz=0.0
+            if cfg.control.schedule == "on_state"
+            else min(cfg.link.min_stream_hz, cfg.link.stream_hz),
         )
         self.phase = PhaseEstimator()
         self.fault = HeldFault()

@@ -171,6 +171,8 @@ class StreamRequests:
         once negotiated, the negotiated rate; before, the rate the last two messages of a
         stream imply (so that a ~1 Hz default stream does not start tracking that then
         falls into FAILSAFE between two poses while a faster rate is being asked for)."""
+        if self.negotiator.min_hz <= 0.0:
+            return ""  # no minimum (on_state: a lockstep vehicle streams as fast as we step)
         why = self.negotiator.below_minimum()
         if why:
             return why
