@@ -16,6 +16,7 @@ import io
 import subprocess
 import sys
 import time
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -49,7 +50,7 @@ def _service(port: int, sysid: int, seconds: float) -> subprocess.Popen[str]:
     )
 
 
-def test_mavproxy_prints_the_services_statustext_with_no_command_typed() -> None:
+def test_mavproxy_prints_the_services_statustext_with_no_command_typed(tmp_path: Path) -> None:
     pexpect = pytest.importorskip("pexpect")
     exe = mavproxy_exe()
     svc_port, gcs_port = free_udp_port(), free_udp_port()
@@ -64,6 +65,7 @@ def test_mavproxy_prints_the_services_statustext_with_no_command_typed() -> None
                 "1",
                 "--default-modules=cmdlong,param,mode,arm",
             ],
+            cwd=str(tmp_path),  # MAVProxy writes mav.tlog / mav.parm where it runs
             encoding="utf-8",
             timeout=40,
         )
