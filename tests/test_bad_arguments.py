@@ -104,4 +104,4 @@ def test_an_unreachable_dask_scheduler_is_one_line(tmp_path: Path) -> None:
     )  # fmt: skip
     assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
     lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and "--scheduler" in lines[0] and "reachable" in lines[0]
+    assert len(lines) == 1 and f"127.0.0.1:{port}" in lines[0]  # names the address
