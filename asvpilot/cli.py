@@ -17,17 +17,12 @@ import contextlib
 import dataclasses
 import math
 import sys
-from typing import Any, NoReturn
+from typing import Any
+
+from asvpilot.cliargs import OneLineParser
 
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
-
-
-class _Parser(argparse.ArgumentParser):
-    """argparse, but a usage error is one line (and exit 2), like every other error."""
-
-    def error(self, message: str) -> NoReturn:
-        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 def _error(text: str) -> None:
@@ -35,7 +30,7 @@ def _error(text: str) -> None:
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = _Parser(
+    p = OneLineParser(
         prog="asvpilot",
         description="MAVLink bridge running the Pan-Lai-Yang-Wu NN tracking controller: reads "
         "LOCAL_POSITION_NED and ATTITUDE, sends surge/sway/yaw setpoints. Stops on SIGINT/"
@@ -54,7 +49,8 @@ def _parser() -> argparse.ArgumentParser:
         "--config",
         default=None,
         metavar="FILE",
-        help="service YAML (see docs/service.md; default config/service.yaml keys)",
+        help="service YAML (every key: asvpilot --config-reference; the shipped example: "
+        "service.yaml in the folder asvpilot-sim presets --dir prints)",
     )
     p.add_argument(
         "--duration",
@@ -102,6 +98,17 @@ def _parser() -> argparse.ArgumentParser:
         help="where CSV, .tlog and metrics.json go (default runs/service)",
     )
     p.add_argument("--no-log", action="store_true", help="write no run directory")
+    p.add_argument(
+        "--check",
+        action="store_true",
+        help="connect, read the autopilot's parameters, report what would stop asvpilot "
+        "(docs/ardupilot.md) and exit: 0 ok, 1 something wrong, 3 no vehicle, 4 no link",
+    )
+    p.add_argument(
+        "--config-reference",
+        action="store_true",
+        help="print every service configuration key with its unit, default and meaning, and exit",
+    )
     p.add_argument("--no-dashboard", action="store_true", help="plain log lines even on a terminal")
     return p
 
@@ -173,7 +180,7 @@ async def _run_with_periodic(svc: Any, fn: Any, period_s: float) -> int:
     return code
 
 
-async def _run(cfg: Any, dashboard: bool) -> int:
+async def _run(cfg: Any, dashboard: bool, vehicle_hint: str | None = None) -> int:
     from asvpilot.service.runner import Service
 
     board = None
@@ -191,6 +198,8 @@ async def _run(cfg: Any, dashboard: bool) -> int:
             print(text, flush=True)
 
     svc = Service(cfg, log=log)
+    if vehicle_hint is not None:  # the caller knows better than "is the vehicle running?"
+        svc.core.link_hint = f"no HEARTBEAT yet from sysid {cfg.link.vehicle_sysid}: {vehicle_hint}"
     if board is not None:
 
         def frame() -> None:
@@ -216,24 +225,10 @@ def _print_summary(svc: Any) -> None:
     lat = s["service"]["lateness_ms"]
     lines = [f"asvpilot summary: {s['service']['steps']} control steps"]
     if "peak_error_norm" in s:
-        seg = f"segment {s.get('segment', 1)} of {s['service'].get('segments', 1)}: "
-        conv = s.get("time_to_converge_s")
-        lines.append(
-            "  "
-            + seg
-            + (
-                f"converged (error norm (41) <= {svc.cfg.log.converged_m:g} m) after {conv:.1f} s"
-                if conv is not None
-                else f"not converged to {svc.cfg.log.converged_m:g} m in {s['duration_s']:.1f} s"
-            )
-            + f", peak {s['peak_error_norm']:.3f}, IAE {s['iae']:.2f}"
-        )
-        if s.get("rms_error_norm_ss") is not None:
-            lines.append(
-                f"  steady state {s['ss_window'][0]:.1f}-{s['ss_window'][1]:.1f} s: error norm "
-                f"RMS {s['rms_error_norm_ss']:.4f}, max {s['max_error_norm_ss']:.4f}; max |tau| "
-                f"{', '.join(f'{x:.2f}' for x in s['max_abs_tau'])}"
-            )
+        from asvpilot.runlog import summary_lines
+
+        seg = {**s, "segments": s["service"].get("segments", 1)}
+        lines += summary_lines(seg, controller=svc.cfg.control.controller.name)
     if lat:
         lines.append(
             f"  loop lateness p50/p99 {lat['p50']:.3f}/{lat['p99']:.3f} ms, "
@@ -241,7 +236,8 @@ def _print_summary(svc: Any) -> None:
         )
     sv = s["service"]
     lines.append(
-        f"  rx {sv['rx_packets']} packets, malformed {sv['rx_malformed']}, lost "
+        f"  rx {sv['rx_packets']} packets, malformed {sv['rx_malformed']}, plain text "
+        f"{sv.get('rx_text', 0)}, lost "
         f"{sv['rx_lost']}, rejected {sum(sv['rejected'].values())}; "
         f"cpu {sv['cpu_s']:.2f} s"
     )
@@ -251,16 +247,24 @@ def _print_summary(svc: Any) -> None:
         print(line, flush=True)
 
 
-def main(argv: list[str] | None = None) -> int:
+def main(argv: list[str] | None = None, *, vehicle_hint: str | None = None) -> int:
+    """``asvpilot ARGV``; ``vehicle_hint`` replaces the WAITING hint (``asvpilot-sim demo``
+    started the vehicle itself and says so)."""
     try:
-        return _main(argv)
+        return _main(argv, vehicle_hint)
     except KeyboardInterrupt:  # Ctrl-C before the service installed its signal handlers
         _error("interrupted while starting; nothing was sent")
         return EXIT_INTERRUPTED
 
 
-def _main(argv: list[str] | None) -> int:
+def _main(argv: list[str] | None, vehicle_hint: str | None) -> int:
     args = _parser().parse_args(argv)
+    if args.config_reference:
+        from asvpilot.config import schema_markdown
+        from asvpilot.service.config import ServiceConfig
+
+        print(schema_markdown(ServiceConfig, "asvpilot service configuration"), end="")
+        return 0
     from asvpilot.config import ConfigError
     from asvpilot.link.codec import SigningKeyError
     from asvpilot.link.url import LinkUrlError
@@ -271,13 +275,17 @@ def _main(argv: list[str] | None) -> int:
     except (ConfigError, SigningKeyError, LinkUrlError) as exc:
         _error(" ".join(str(exc).split()))
         return EXIT_USAGE
+    if args.check:
+        from asvpilot.check import run_check
+
+        return asyncio.run(run_check(cfg))
     from asvpilot.control.factory import format_resolved
 
     ctl = cfg.control.controller
     print(f"controller {ctl.name!r} (every key: value, source):\n{format_resolved(ctl)}")
     dashboard = sys.stdout.isatty() and not args.no_dashboard
     try:
-        return asyncio.run(_run(cfg, dashboard))
+        return asyncio.run(_run(cfg, dashboard, vehicle_hint))
     except (ConfigError, SigningKeyError, LinkUrlError) as exc:  # e.g. the key, read at start
         _error(" ".join(str(exc).split()))
         return EXIT_USAGE

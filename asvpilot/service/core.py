@@ -44,7 +44,9 @@ from asvpilot.link.modes import MANUAL
 from asvpilot.service import messages
 from asvpilot.service.arming import StartupCommands
 from asvpilot.service.config import ServiceConfig
+from asvpilot.service.diagnosis import Diagnosis
 from asvpilot.service.feedback import feedback_for
+from asvpilot.service.reporting import ReasonReporter
 from asvpilot.service.safety import (
     EXIT_NO_VEHICLE,
     PolicyInputs,
@@ -65,6 +67,8 @@ ATT = mavlink.MAVLINK_MSG_ID_ATTITUDE
 HEARTBEAT = mavlink.MAVLINK_MSG_ID_HEARTBEAT
 ACK = mavlink.MAVLINK_MSG_ID_COMMAND_ACK
 STATUSTEXT = mavlink.MAVLINK_MSG_ID_STATUSTEXT
+STALE_PERIODS = 3.0
+"""The stale timeout is at least this many periods of the negotiated pose rate."""
 
 
 @dataclass
@@ -193,7 +197,12 @@ class BridgeCore:
         self.feedback = feedback_for(kind, cfg.encoder.rc_channels, s.ignored_timeout_s)
         fb, fb_hz = self.feedback, cfg.link.feedback_hz
         self.streams = StreamRequests(
-            cfg.link.stream_hz, Wanted(fb.mtype, fb.msgid, fb_hz) if fb_hz > 0 else None
+            cfg.link.stream_hz,
+            Wanted(fb.mtype, fb.msgid, fb_hz) if fb_hz > 0 else None,
+            # on_state (lockstep): the vehicle steps when we do, its rate is ours: no minimum
+            min_hz=0.0
+            if cfg.control.schedule == "on_state"
+            else min(cfg.link.min_stream_hz, cfg.link.stream_hz),
         )
         self.phase = PhaseEstimator()
         self.fault = HeldFault()
@@ -203,6 +212,16 @@ class BridgeCore:
             f"no HEARTBEAT from sysid {cfg.link.vehicle_sysid} on {self.link_name} - is the "
             "vehicle or `asvpilot-sim sitl` running?"
         )
+        self.reporter = ReasonReporter()
+        self.diagnosis = Diagnosis(
+            our_sysid=cfg.link.sysid,
+            we_sign=cfg.link.signing_key_file is not None,
+            checks_gcs_sysid=cfg.encoder.type in ("rc_override", "manual_control"),
+        )
+        self.unsigned_rejected: Callable[[], int] = lambda: 0
+        """How many packets with the vehicle's ids failed our signature check (the shell's
+        endpoint counts them; the core never sees them)."""
+        self.statustext_id = 0
         self.stop: int | None = None
         """Set once the core asked to stop (the exit code)."""
         self._out = CoreOutput()
@@ -234,10 +253,20 @@ class BridgeCore:
 
     def _on_transition(self, text: str) -> None:
         self._log(text)
-        new = self.safety.state
-        warn = new is ServiceState.FAILSAFE
+        self.reporter.transition(self.safety.entered_at, self.safety.reason)
+        self._statustext(f"asvpilot {self.safety.state.value}: {self.safety.reason}")
+
+    def _statustext(self, text: str) -> None:
+        """To the GCS: WARNING in FAILSAFE, INFO otherwise; long text in MAVLink 2 chunks."""
+        warn = self.safety.state is ServiceState.FAILSAFE
         sev = mavlink.MAV_SEVERITY_WARNING if warn else mavlink.MAV_SEVERITY_INFO
-        self._send(messages.statustext(sev, f"asvpilot {new.value}: {self.safety.reason}"))
+        self.statustext_id += 1
+        self._out.messages += messages.statustext(sev, text, self.statustext_id)
+
+    def _notice(self, text: str) -> None:
+        """Something the operator should hear of once: log line and STATUSTEXT."""
+        self._log(text)
+        self._statustext(f"asvpilot: {text}")
 
     def neutral(self) -> Any:
         """The all-zero setpoint; never raises."""
@@ -274,6 +303,7 @@ class BridgeCore:
 
     def _dispatch(self, msg: Any, now: float) -> None:
         self.streams.rates.hit(msg.get_type(), now)
+        self.diagnosis.on_vehicle_message(msg)
         mid = msg.get_msgId()
         if mid in (LPN, ATT):
             st = self.state
@@ -308,6 +338,9 @@ class BridgeCore:
 
     def _on_ack(self, msg: Any, now: float) -> None:
         got = self.commands.on_ack(msg)
+        if got is not None and got[0] == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
+            for text in self.streams.on_ack(now, got[1]):
+                self._notice(text)
         if got is None or got[1] != mavlink.MAV_RESULT_ACCEPTED:
             return
         # taken now, so that a lockstep vehicle waiting for the first setpoint gets it at
@@ -353,7 +386,14 @@ class BridgeCore:
     def _housekeeping(self, now: float) -> None:
         self._out.messages += self.periodic.heartbeat(now)
         if self.vehicle.seen:
-            for w in self.streams.due(now):
+            link = self.cfg.link
+            self._out.messages += self.diagnosis.requests(
+                now, (link.vehicle_sysid, link.vehicle_compid)
+            )
+            w, notices = self.streams.due(now)
+            for text in notices:  # each once: a rate the autopilot refused, a stream too slow
+                self._notice(text)
+            if w is not None:
                 self._send(
                     self.commands.send(
                         now, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, w.msgid, 1e6 / w.hz
@@ -362,6 +402,23 @@ class BridgeCore:
         self.commands.expire(now)
 
     # ------------------------------------------------------------------ safety
+    def stale_timeout_s(self) -> float:
+        """``safety.stale_timeout_s``, or 3 periods of the negotiated pose rate when that is
+        longer: a pose stream the autopilot holds at a lower rate is not stale between
+        two of its messages (no flapping on a rate we asked for and did not get)."""
+        hz = self.streams.planned_hz()
+        base = self.cfg.safety.stale_timeout_s
+        return base if hz is None or hz <= 0 else max(base, STALE_PERIODS / hz)
+
+    def _pose_missing(self) -> str:
+        """The one state message that has never arrived while the other has ('' else)."""
+        lp, att = self.state.lp_rx > -math.inf, self.state.att_rx > -math.inf
+        if att and not lp:
+            return "LOCAL_POSITION_NED"
+        if lp and not att:
+            return "ATTITUDE"
+        return ""
+
     def inputs(self, now: float) -> PolicyInputs:
         """The facts the policy decides on, at ``now``."""
         s = self.cfg.safety
@@ -369,18 +426,27 @@ class BridgeCore:
         mode_reason = ""
         if self.needs_manual and v.mode != MANUAL:
             mode_reason = f"vehicle not in MANUAL (mode {v.mode})"
+        dg = self.diagnosis
+        hint = dg.rejected_hint()
+        fault = self.fault.active(now)
+        if fault.startswith("vehicle ignores setpoints"):
+            fault += hint
         return PolicyInputs(
             heartbeat_age_s=v.heartbeat_age(now),
             heartbeat_timeout_s=s.heartbeat_timeout_s,
             pose_complete=self.state.complete,
             pose_age_s=self.state.age(now),
-            stale_timeout_s=s.stale_timeout_s,
+            stale_timeout_s=self.stale_timeout_s(),
+            streams=self.streams.below_minimum() or dg.gcs_sysid_blocker(),
+            pose_missing=self._pose_missing(),
             armed=v.armed,
             mode_reason=mode_reason,
             conflict=self.conflict.active(now, self.state.conflict_t, s.conflict_hold_s),
-            fault=self.fault.active(now),
+            fault=fault,
+            disarmed_hint=hint,
             disarm_latched=v.latch is Latch.LATCHED,
-            link_hint=self.link_hint,
+            link_hint=self.link_hint
+            + dg.waiting_hint(self.unsigned_rejected(), self.cfg.link.vehicle_sysid),
             since_start_s=now - self.started,
             vehicle_timeout_s=s.vehicle_timeout_s,
             restart_on_resume=self.cfg.control.restart_on_resume,
@@ -410,10 +476,14 @@ class BridgeCore:
             if d.state is ServiceState.FAILSAFE:
                 self.tracker.controller.set_learning(False)
                 self.feedback.reset()
-        elif d.reason and d.reason != sm.reason and st is not ServiceState.TRACKING:
-            # READY / WAITING / FAILSAFE: say what it waits for now, once per change
+        elif d.reason and st is not ServiceState.TRACKING:
+            # READY / WAITING / FAILSAFE: say what it waits for once per cause (its numbers
+            # change every tick), then a summary every 10 s while it lasts (reporting.py)
             sm.reason = d.reason
-            self._log(f"{st.value}: {d.reason}")
+            line = self.reporter.update(now, st.value, d.reason)
+            if line is not None:
+                self._log(line)
+                self._statustext(f"asvpilot {line}")
         for m in self.startup.run(now, d):
             self._send(m)
 

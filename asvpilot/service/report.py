@@ -50,6 +50,9 @@ class Snapshot:
     segment: int = 0
     pose_age_p90_ms: float = math.nan
     disarm_latched: bool = False
+    rx_text: int = 0
+    """Plain-text runs on the link (an autopilot's boot messages), apart from malformed."""
+    last_text: str = ""
 
 
 def snapshot(svc: Service, now: float) -> Snapshot:
@@ -76,6 +79,8 @@ def snapshot(svc: Service, now: float) -> Snapshot:
         },
         rx_packets=c.rx_packets,
         rx_malformed=c.rx_malformed,
+        rx_text=c.rx_text,
+        last_text=c.last_text,
         rx_lost=c.rx_lost,
         rejected=svc.rejected(),
         armed=core.vehicle.armed,
@@ -120,6 +125,7 @@ def status_line(s: Snapshot) -> str:
         f"u=({s.tau_norm[0]:.2f}, {s.tau_norm[1]:.2f}, {s.tau_norm[2]:.2f}) "
         f"|W|={s.w_norm:.2f} lpn={s.rates['LOCAL_POSITION_NED']:.0f}Hz "
         f"att={s.rates['ATTITUDE']:.0f}Hz rx={s.rx_packets} bad={s.rx_malformed} "
+        f"text={s.rx_text} "
         f"lost={s.rx_lost} rej={rej} late p50/p99={s.late_p50_ms:.2f}/"
         f"{s.late_p99_ms:.2f} ms missed={s.missed}"
     )
@@ -139,6 +145,8 @@ def summary(svc: Service, cpu_s: float) -> dict[str, Any]:
         "faults": svc.core.fault.count,
         "rx_packets": svc.codec.counters.rx_packets,
         "rx_malformed": svc.codec.counters.rx_malformed,
+        "rx_text": svc.codec.counters.rx_text,
+        "last_text": svc.codec.counters.last_text,
         "rx_lost": svc.codec.counters.rx_lost,
         "tx_dropped": svc.codec.counters.tx_dropped,
         "rejected": svc.rejected(),

@@ -14,7 +14,7 @@ from asvpilot.runlog import SEGMENT_COLUMNS
 from asvpilot.service.safety import PolicyInputs, ServiceState, decide
 from asvpilot.service.vehicle_link import Latch
 
-from .virtual import Script, att, config, drive, heartbeat, lp, make
+from .virtual import Run, Script, att, config, drive, heartbeat, lp, make
 
 W = SEGMENT_COLUMNS.index("w_norm")
 SEG = SEGMENT_COLUMNS.index("segment")
@@ -173,10 +173,67 @@ def test_segments_and_per_segment_metrics() -> None:
     assert m["segment"] == 2 and m["steps"] == sum(1 for r in run.rows if r[SEG] == 2)
 
 
-def test_stream_negotiation_requests_until_the_rate_is_there() -> None:
+class RoverStreams:
+    """Answers SET_MESSAGE_INTERVAL like a default ArduPilot Rover (SCHED_LOOP_RATE 50:
+    DENIED above 40 Hz) and streams the pose pair at what it accepted (1 Hz before)."""
+
+    def __init__(self, run: Run, script: Script, limit_hz: float = 40.0) -> None:
+        self.run, self.script, self.limit_hz = run, script, limit_hz
+        self.seen = 0
+        self.denied: list[tuple[int, float]] = []
+
+    def __call__(self, t: float) -> list[Any]:
+        out = []
+        new, self.seen = self.run.sent[self.seen :], len(self.run.sent)
+        for _, m in new:
+            if m.get_type() != "COMMAND_LONG" or m.command != mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
+                continue
+            hz = 1e6 / m.param2
+            if hz > self.limit_hz:
+                result = mavlink.MAV_RESULT_DENIED
+                self.denied.append((int(m.param1), hz))
+            else:
+                result = mavlink.MAV_RESULT_ACCEPTED
+                if int(m.param1) in (30, 32):
+                    self.script.rate_hz = hz
+            out.append(mavlink.MAVLink_command_ack_message(m.command, result, 0, 0, 255, 191))
+        return out
+
+
+def test_a_default_rover_denies_50_hz_the_service_takes_40_says_so_once_and_does_not_flap() -> None:
     run = make()
-    script = Script(rate_hz=5.0)  # the vehicle streams too slowly
-    drive(run, script, 0.0, 3.0)
+    script = Script(rate_hz=1.0)  # the firmware's default stream rate
+    rover = RoverStreams(run, script)
+    drive(run, script, 0.0, 30.0, extra=rover)
+    assert rover.denied == [(32, 50.0), (30, 50.0)]  # one refusal per stream, not 236
+    assert run.core.streams.planned_hz() == 40.0 and script.rate_hz == 40.0
+    said = [line for line in run.logs if line.startswith(("stream LOCAL", "stream ATT"))]
+    assert said == [
+        "stream LOCAL_POSITION_NED: 40 Hz (asked 50 Hz; 50 Hz DENIED)",
+        "stream ATTITUDE: 40 Hz (asked 50 Hz; 50 Hz DENIED)",
+    ]
+    texts = _reassembled([m for _, m in run.of("STATUSTEXT")])
+    assert "asvpilot: stream ATTITUDE: 40 Hz (asked 50 Hz; 50 Hz DENIED)" in texts
+    # tracking from the moment the pose arrives at 40 Hz, one segment, no failsafe
+    assert [tr[2] for tr in run.transitions()] == ["ready", "tracking"]
+    assert {r[SEG] for r in run.rows} == {1} and len(run.rows) > 25 * 50 * 0.9
+
+
+def test_below_the_minimum_stream_rate_the_service_names_it_and_does_not_track() -> None:
+    run = make()
+    script = Script(rate_hz=1.0)
+    drive(run, script, 0.0, 30.0, extra=RoverStreams(run, script, limit_hz=4.0))
+    assert run.core.streams.planned_hz() == 2.0
+    reason = run.core.safety.reason
+    assert "stream LOCAL_POSITION_NED at 2 Hz, below the minimum 10 Hz" in reason
+    assert "tracking" not in [tr[2] for tr in run.transitions()]
+    assert sum("below the minimum 10 Hz: not tracking" in line for line in run.logs) == 2
+
+
+def test_stream_requests_go_one_at_a_time_and_stop_when_the_rate_is_there() -> None:
+    run = make()
+    script = Script(rate_hz=5.0)  # the vehicle streams too slowly and answers nothing
+    drive(run, script, 0.0, 10.0)
     reqs = [
         (t, int(m.param1), m.param2)
         for t, m in run.of("COMMAND_LONG")
@@ -184,8 +241,8 @@ def test_stream_negotiation_requests_until_the_rate_is_there() -> None:
     ]
     ids = {i for _, i, _ in reqs}
     assert ids == {32, 30, 65}  # the pose pair and the RC_CHANNELS feedback
-    assert {p for _, i, p in reqs if i in (30, 32)} == {1e6 / 50.0}
-    assert len([1 for _, i, _ in reqs if i == 32]) >= 2  # repeated every second
+    assert all(b[0] - a[0] >= 1.5 - 1e-6 for a, b in itertools.pairwise(reqs))  # one in flight
+    assert reqs[0][2] == 1e6 / 50.0
     run2 = make()
     drive(run2, Script(rate_hz=50.0), 0.0, 3.0)
     late = [
@@ -196,14 +253,36 @@ def test_stream_negotiation_requests_until_the_rate_is_there() -> None:
     assert late == []  # at the asked rate: no more requests
 
 
+def _reassembled(msgs: list[Any]) -> list[str]:
+    """STATUSTEXT texts as a GCS shows them: chunks of one id joined in chunk_seq order."""
+    out: list[str] = []
+    open_id, parts = 0, []
+    for m in msgs:
+        if m.id == 0:
+            out.append(m.text)
+            continue
+        if m.id != open_id:
+            open_id, parts = m.id, []
+        parts.append(m.text)
+        if len(m.text) < 50:
+            out.append("".join(parts))
+            open_id = 0
+    return out
+
+
 def test_statustext_on_every_transition_and_named_values() -> None:
     run = make(config(safety={"stale_timeout_s": 0.3}))
     script = Script()
     drive(run, script, 0.0, 2.0)
     script.poses = False
     drive(run, script, 2.001, 2.6)
-    texts = [m.text for _, m in run.of("STATUSTEXT")]
+    texts = _reassembled([m for _, m in run.of("STATUSTEXT")])
     assert len(texts) == len(run.transitions())
+    # longer than 50 characters: sent whole, in MAVLink 2 chunks (issue 21)
+    assert any(
+        t.startswith("asvpilot ready: vehicle heartbeat and pose received; ") and len(t) > 50
+        for t in texts
+    )
     assert any(t.startswith("asvpilot failsafe: pose stale") for t in texts)
     assert any(t.startswith("asvpilot tracking:") for t in texts)
     sev = [m.severity for _, m in run.of("STATUSTEXT") if "failsafe" in m.text]
@@ -586,3 +665,119 @@ def test_with_an_allocation_the_controller_sees_the_delivered_tau() -> None:
     drive(box, Script(pose=(-5.0, -7.0, 0.8)), 0.0, 3.0)
     assert box.core.tracker.delivered_limits is None
     assert run.core.tracker.delivered_limits is not None
+
+
+def _state_lines(logs: list[str]) -> list[str]:
+    states = ("state ", "waiting-for-vehicle:", "ready:", "failsafe:", "tracking:")
+    return [line for line in logs if line.startswith(states)]
+
+
+def test_a_2_s_pose_outage_is_two_state_lines_enter_and_leave() -> None:
+    """Issue 21: 77 "failsafe: pose stale (0.52 s)", "(0.54 s)", ... lines for a 2 s outage."""
+    run = make()
+    script = Script(silent=lambda t: 5.0 <= t < 7.0)
+    drive(run, script, 0.0, 5.0)
+    before = len(run.logs)
+    drive(run, script, 5.0, 12.0)
+    lines = _state_lines(run.logs[before:])
+    assert len(lines) == 2, lines
+    assert lines[0].startswith("state tracking -> failsafe: pose stale")
+    assert lines[1].startswith("state failsafe -> tracking: cause cleared")
+    texts = _reassembled([m for t, m in run.of("STATUSTEXT") if t >= 5.0])
+    assert len(texts) == 2  # the GCS hears the same two
+
+
+def test_a_45_s_vehicle_loss_is_at_most_5_state_lines_with_summaries() -> None:
+    """Issue 21: 554 "vehicle heartbeat lost (3.1 s)", "(3.2 s)", ... lines in 45 s."""
+    run = make(config(safety={"vehicle_timeout_s": 120.0}))
+    script = Script(silent=lambda t: t >= 5.0)
+    drive(run, script, 0.0, 5.0)
+    before = len(run.logs)
+    drive(run, script, 5.0, 50.0)
+    lines = _state_lines(run.logs[before:])
+    assert 2 <= len(lines) <= 5, lines
+    assert any("for 10 s" in line for line in lines)  # a summary while the cause lasts
+    assert any("-> waiting-for-vehicle" in line for line in lines)
+
+
+def test_tracking_waits_until_both_pose_streams_come_fast_enough() -> None:
+    """Found by the loopback test: LOCAL_POSITION_NED at 40 Hz while ATTITUDE was still at
+    its 1 Hz default started tracking, and the pair went stale (a second segment)."""
+    run = make()
+    core = run.core
+    core.streams.rates.hit("LOCAL_POSITION_NED", 0.0)
+    core.streams.rates.hit("LOCAL_POSITION_NED", 0.025)  # 40 Hz
+    core.streams.rates.hit("ATTITUDE", 0.0)
+    core.streams.rates.hit("ATTITUDE", 1.0)  # 1 Hz
+    assert (
+        core.streams.below_minimum() == "waiting for the ATTITUDE rate: 1.0 Hz so far, asking 50 Hz"
+    )
+
+
+def test_attitude_without_position_says_it_waits_for_the_position_estimate() -> None:
+    """ArduPilot sends LOCAL_POSITION_NED only once its EKF has an origin (issue 21)."""
+    run = make()
+    for k in range(100):  # 2 s: heartbeats and attitude, no position
+        t = k * 0.02
+        if k % 50 == 0:
+            run.note(t, run.core.on_message(heartbeat(), t))
+        run.note(t, run.core.on_message(att(round(t * 1000)), t))
+        run.note(t, run.core.tick(t))
+    reason = run.core.safety.reason
+    assert "waiting for the autopilot's position estimate" in reason
+    assert "LOCAL_POSITION_NED does not" in reason
+    assert sum("position estimate" in line for line in run.logs) == 1  # said once
+
+
+# --- diagnosis hints (issue 21) ----------------------------------------------------------
+
+
+def _signed(msgs: list[Any]) -> list[Any]:
+    for m in msgs:
+        m._signed = True  # as pymavlink marks a packet that carried a signature
+    return msgs
+
+
+def test_a_signing_vehicle_and_an_unsigned_service_says_so_instead_of_just_disarmed() -> None:
+    run = make(config(safety={"arm": True}))
+    script = Script(armed=False)  # our ARM never lands: the vehicle rejects unsigned packets
+    drive(run, script, 0.0, 3.0, extra=lambda t: [])
+    plain = run.core.safety.reason
+    assert plain.endswith("vehicle disarmed")  # unsigned vehicle: no signing hint
+    run = make(config(safety={"arm": True}))
+    script2 = Script(armed=False)
+    orig = script2.due
+    script2.due = lambda t: _signed(orig(t))  # type: ignore[method-assign]
+    drive(run, script2, 0.0, 3.0)
+    reason = run.core.safety.reason
+    assert "the vehicle signs its packets and the service does not" in reason
+    assert "link.signing_key_file" in reason
+
+
+def test_a_signing_service_and_an_unsigned_vehicle_names_the_rejected_packets() -> None:
+    run = make(config(link={"signing_key_file": "key.bin"}))
+    run.core.unsigned_rejected = lambda: 42  # what the endpoint's signature check refused
+    drive(run, Script(silent=lambda t: True), 0.0, 1.0)
+    reason = run.core.safety.reason
+    assert "no HEARTBEAT from sysid 1" in reason
+    assert "42 packets with sysid 1's ids were unsigned or signed with another key" in reason
+
+
+def test_a_gcs_sysid_the_autopilot_does_not_take_overrides_from_blocks_tracking() -> None:
+    run = make()
+    script = Script()
+
+    def params(t: float) -> list[Any]:
+        reqs = [m for tt, m in run.sent if m.get_type() == "PARAM_REQUEST_READ" and tt <= t]
+        if reqs and not hasattr(params, "done"):
+            params.done = True  # type: ignore[attr-defined]
+            return [mavlink.MAVLink_param_value_message(b"SYSID_MYGCS", 42.0, 2, 20, 5)]
+        return []
+
+    drive(run, script, 0.0, 3.0, extra=params)
+    names = {m.param_id for _, m in run.of("PARAM_REQUEST_READ")}
+    assert names == {"MAV_GCS_SYSID", "SYSID_MYGCS"}  # current name and the older one
+    reason = run.core.safety.reason
+    assert "takes setpoints only from sysid 42 (SYSID_MYGCS), the service is sysid 255" in reason
+    assert "tracking" not in [tr[2] for tr in run.transitions()]
+    assert run.of("RC_CHANNELS_OVERRIDE") == []  # nothing sent that would be ignored
