@@ -198,6 +198,10 @@ async def _run(cfg: Any, dashboard: bool, vehicle_hint: str | None = None) -> in
             print(text, flush=True)
 
     svc = Service(cfg, log=log)
+    from asvpilot.control.factory import format_resolved
+
+    ctl = cfg.control.controller  # what runs, every key with where it came from (best-effort)
+    svc.log(f"controller {ctl.name!r} (every key: value, source):\n{format_resolved(ctl)}")
     if vehicle_hint is not None:  # the caller knows better than "is the vehicle running?"
         svc.core.link_hint = f"no HEARTBEAT yet from sysid {cfg.link.vehicle_sysid}: {vehicle_hint}"
     if board is not None:
@@ -279,10 +283,6 @@ def _main(argv: list[str] | None, vehicle_hint: str | None) -> int:
         from asvpilot.check import run_check
 
         return asyncio.run(run_check(cfg))
-    from asvpilot.control.factory import format_resolved
-
-    ctl = cfg.control.controller
-    print(f"controller {ctl.name!r} (every key: value, source):\n{format_resolved(ctl)}")
     dashboard = sys.stdout.isatty() and not args.no_dashboard
     try:
         return asyncio.run(_run(cfg, dashboard, vehicle_hint))

@@ -243,21 +243,35 @@ def test_tcpin_frames_cannot_be_spliced_across_clients(signed: bool) -> None:
     assert [m.x for m in poses] == [1.0] * 20  # every genuine pose, no forged one
 
 
-def _sitl_loop(tmp: Path, encoder: str, our_sysid: int, seconds: float) -> tuple[Any, Any]:
-    """The service (``encoder``, sysid ``our_sysid``) and the bundled SITL vehicle (which
-    takes setpoints from sysid 255 only) over the memory link, in virtual time."""
+def _sitl_loop(
+    tmp: Path, encoder: str, gcs_sysid_after_3s: int, seconds: float
+) -> tuple[Any, Any]:
+    """The service (``encoder``, sysid 255) and the bundled SITL vehicle over the memory link,
+    in virtual time; 3 s in (tracking), the vehicle's MAV_GCS_SYSID becomes
+    ``gcs_sysid_after_3s`` (an autopilot reconfigured under the service: the start-up check of
+    MAV_GCS_SYSID passed, so only the setpoint feedback can tell)."""
     from asvpilot_sim.scenario import build_plant
-    from asvpilot_sim.sitl.config import load_sitl_file
+    from asvpilot_sim.sitl.clock import ManualClock
+    from asvpilot_sim.sitl.params import FAST_BOOT
+    from asvpilot_sim.sitl.plantfile import load_sitl_file
     from asvpilot_sim.sitl.vehicle import SitlLink, SitlVehicle
 
     cfg = config(
-        link={"sysid": our_sysid},
+        link={"sysid": 255},
         encoder={"type": encoder},
         safety={"arm": True, "set_manual": True},
         log={"run_dir": None},
     )
     scfg = load_sitl_file(None)
-    vehicle = SitlVehicle(build_plant(scfg), scfg.sitl, (8.0, 4.0, 2.5), log=lambda s: None)
+    wall = ManualClock(0.0)  # the vehicle's wall clock (HEARTBEAT) follows the virtual time
+    vehicle = SitlVehicle(
+        build_plant(scfg),
+        scfg.sitl,
+        (8.0, 4.0, 2.5),
+        log=lambda s: None,
+        clock=wall,
+        params=FAST_BOOT,
+    )
     clock = {"t": 0.0}
     pair: dict[str, MemoryTransport] = {}
     vlink = SitlLink("memory", MavCodec(sysid=1, compid=1), lambda d: pair["v"].send(d))
@@ -277,9 +291,9 @@ def _sitl_loop(tmp: Path, encoder: str, our_sysid: int, seconds: float) -> tuple
     dt = 0.02
     for k in range(round(seconds / dt)):
         t = k * dt
-        clock["t"] = t
-        if k % 50 == 0:  # its HEARTBEAT at 1 Hz of virtual time (the SITL's own is wall time)
-            vehicle.broadcast(vehicle.heartbeat())
+        clock["t"] = wall.now = t
+        if k == round(3.0 / dt):
+            assert vehicle.params.set("MAV_GCS_SYSID", gcs_sysid_after_3s) is None
         vehicle.tick(t)
         svc._tick(t, 0)
         vehicle.plant.advance(vehicle.tau(), dt)
@@ -290,15 +304,16 @@ def _sitl_loop(tmp: Path, encoder: str, our_sysid: int, seconds: float) -> tuple
 def test_a_vehicle_that_ignores_manual_control_or_actuator_setpoints_is_a_failsafe(
     tmp_path: Path, encoder: str
 ) -> None:
-    """The SITL applies setpoints only from sysid 255; the service speaks as 254 (an autopilot
-    whose MAV_GCS_SYSID moved): main stays TRACKING while nothing is applied."""
+    """The SITL's MAV_GCS_SYSID moves to 254 while the service (255) tracks: main stays
+    TRACKING while nothing is applied."""
     svc, vehicle = _sitl_loop(tmp_path, encoder, 254, 8.0)
-    assert vehicle.counters.rejected.get(f"{encoder}: not from SYSID_MYGCS", 0) > 50
+    assert vehicle.counters.rejected.get(f"{encoder}: not from MAV_GCS_SYSID", 0) > 50
     tr = [x for x in svc.core.safety.history if x.new is ServiceState.FAILSAFE]
     assert tr and "vehicle ignores setpoints (SERVO_OUTPUT_RAW" in tr[0].reason
     entered = next(x for x in svc.core.safety.history if x.new is ServiceState.TRACKING).t
+    assert entered < 3.0  # it was tracking when the vehicle stopped obeying
     timeout = svc.cfg.safety.ignored_timeout_s
-    assert timeout < tr[0].t - entered <= timeout + 1.5  # + one SERVO_OUTPUT_RAW period
+    assert timeout < tr[0].t - 3.0 <= timeout + 1.5  # + one SERVO_OUTPUT_RAW period
     # and where the vehicle does apply them, the check stays quiet
     ok, vehicle = _sitl_loop(tmp_path, encoder, 255, 8.0)
     assert ok.core.safety.state is ServiceState.TRACKING

@@ -106,7 +106,8 @@ def test_check_against_the_sitl_names_a_wrong_gcs_sysid() -> None:
             check=False,
         )
     assert proc.returncode == 1, proc.stdout + proc.stderr
-    assert "error: SYSID_MYGCS: is 42, the service sends as sysid 255" in proc.stdout
+    # the SITL reports both names (as one value); the current one is named
+    assert "error: MAV_GCS_SYSID: is 42, the service sends as sysid 255" in proc.stdout
     assert "ok: RCMAP_THROTTLE" in proc.stdout and "Traceback" not in proc.stderr
 
 
