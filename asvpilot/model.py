@@ -20,6 +20,11 @@ original PDFs):
     The Tee & Ge (2006) lineage: m23 = 1.0115 and d32 = +0.0313 + 3.96|v| + 0.13|r|.
 ``fbs2003_linear``
     A linear set, D = [[2, 0, 0], [0, 7, 0.1], [0, 0.1, 0.5]], with the Skjetne mass matrix.
+``otter``
+    The Otter USV (twin-hull catamaran, L = 2 m, 55 kg + 25 kg payload) of Fossen's MSS Python
+    vehicle ``otter`` (Fossen 2021, *Handbook of Marine Craft Hydrodynamics and Motion
+    Control*, 2nd ed.), reduced to surge, sway, yaw (see ``docs/underactuated.md``; the
+    reduction is recomputed from the published data in ``tests/unit/test_hulls.py``).
 """
 
 from __future__ import annotations
@@ -151,7 +156,25 @@ _SKJETNE = VesselParams(
     d33=DampingTerm(1.900, c_v=-0.080, c_r=0.750),
 )
 
+# Otter USV, 3-DOF: the (u, v, r) block of MSS otter's 6-DOF M = M_RB + M_A (CG and payload
+# offsets included: m23 = m x_g); linear damping X_u = 24.4 g / U_max, Y_v = m22 / T_sway,
+# N_r = m33 / T_yaw (T = 1 s), otter's nonlinear yaw damping 10 N_r |r| r, and its strip-theory
+# cross-flow drag (Hoerner C_d(B/2T) = 1.004) as |v| v and |r| r terms (cross terms dropped).
+_OTTER = VesselParams(
+    name="otter",
+    m11=85.5,
+    m22=162.5,
+    m23=12.25,
+    m33=42.65145,
+    d11=DampingTerm(77.55443),
+    d22=DampingTerm(162.5, c_v=201.04),
+    d23=DampingTerm(0.0),
+    d32=DampingTerm(0.0),
+    d33=DampingTerm(42.65145, c_r=476.77),
+)
+
 PARAMETER_SETS: dict[str, VesselParams] = {
+    "otter": _OTTER,
     "skjetne2004": _SKJETNE,
     "tee_ge2006": dataclasses.replace(
         _SKJETNE,
@@ -209,8 +232,9 @@ def _parse_overrides(value: Any, ctx: _Ctx) -> dict[str, Any]:
 class ModelConfig:
     """Which vessel model to use, and how to perturb it."""
 
-    parameters: Literal["skjetne2004", "tee_ge2006", "fbs2003_linear"] = param(
-        "skjetne2004", doc="named Cybership II parameter set (see asvpilot.model)"
+    parameters: Literal["skjetne2004", "tee_ge2006", "fbs2003_linear", "otter"] = param(
+        "skjetne2004",
+        doc="named parameter set (see asvpilot.model): Cybership II's three, or the Otter USV",
     )
     mass_scale: float = param(
         1.0, gt=0.0, doc="multiplies m11, m22, m23, m33 (1.3 = all masses +30 %)"

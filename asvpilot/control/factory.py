@@ -15,6 +15,11 @@ from asvpilot.control.nn import NNController
 from asvpilot.control.pid import PIDController, pole_placement_gains
 from asvpilot.control.robust import RobustTerm
 from asvpilot.control.smc import SMCController
+from asvpilot.control.underactuated_factory import (
+    LOSPIDConfig,
+    UnderactuatedNNConfig,
+    build_underactuated,
+)
 from asvpilot.model import ModelConfig, build_params
 
 Vec3 = tuple[float, float, float]
@@ -320,7 +325,7 @@ class SMCConfig:
     )
 
 
-ControllerConfig = NNConfig | PIDConfig | SMCConfig
+ControllerConfig = NNConfig | PIDConfig | SMCConfig | UnderactuatedNNConfig | LOSPIDConfig
 
 _THETA_NONNEG = (True, True, False, True, True, True, False, False, True)
 # Per row, (is a damping weight, must be >= 0) of the nonlinear damping columns, in the
@@ -374,6 +379,8 @@ def physical_box(
 
 def build_controller(cfg: ControllerConfig, saturation: Limits | None = None) -> Controller:
     """Instantiate the controller a config describes."""
+    if isinstance(cfg, UnderactuatedNNConfig | LOSPIDConfig):
+        return build_underactuated(cfg, saturation)
     if isinstance(cfg, NNConfig):
         proj = cfg.projection
         gamma: Any = cfg.Gamma

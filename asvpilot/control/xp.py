@@ -52,6 +52,7 @@ class ScalarNamespace:
     tanh = staticmethod(math.tanh)
     sqrt = staticmethod(math.sqrt)
     abs = staticmethod(abs)
+    atan2 = staticmethod(math.atan2)
 
     @staticmethod
     def where(cond: Any, a: Any, b: Any) -> Any:
@@ -102,6 +103,7 @@ class NumpyNamespace:
     sin = staticmethod(np.sin)
     sqrt = staticmethod(np.sqrt)
     abs = staticmethod(np.abs)
+    atan2 = staticmethod(np.arctan2)
 
     def __init__(self, tanh: Any = np.tanh) -> None:
         self.tanh = tanh

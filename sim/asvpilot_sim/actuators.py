@@ -40,7 +40,8 @@ from asvpilot.allocation import (
     propeller_thrust,
 )
 from asvpilot.config import param
-from asvpilot.control.base import Saturation
+from asvpilot.control.base import Limits, Saturation
+from asvpilot.hulls import HullLimits, RudderBoatConfig, TwinThrustersConfig
 from asvpilot.link.setpoint import normalise
 from asvpilot_sim.sitl.mixer import MixerParams, OmniMixer
 
@@ -346,10 +347,18 @@ class MixerConfig:
 class ActuatorsConfig:
     """Scenario key ``actuators``: what turns commands into force (default ``ideal``)."""
 
-    type: Literal["ideal", "omni", "cybership2"] = param(
+    type: Literal["ideal", "omni", "cybership2", "twin", "rudder"] = param(
         "ideal",
         doc="ideal: tau applied within actuator_limits; omni: ArduPilot OmniX boat (propellers); "
-        "cybership2: its propellers, rudders and bow thruster, commanded per thruster",
+        "cybership2: its propellers, rudders and bow thruster, commanded per thruster; "
+        "twin: two fixed thrusters (Otter USV, surge + yaw only); rudder: one throttle and a "
+        "rudder (motorboat, surge + yaw only); see docs/underactuated.md",
+    )
+    twin: TwinThrustersConfig = param(
+        default_factory=TwinThrustersConfig, doc="type twin: the two thrusters (Otter defaults)"
+    )
+    rudder: RudderBoatConfig = param(
+        default_factory=RudderBoatConfig, doc="type rudder: propeller and rudder (Cybership II's)"
     )
     cybership2: Cybership2ThrustersConfig = param(
         default_factory=Cybership2ThrustersConfig,
@@ -399,6 +408,8 @@ def build_actuators(cfg: ActuatorsConfig, *, input_kind: str = "tau") -> Actuato
     """
     if cfg.type == "ideal":
         return None
+    if cfg.type in ("twin", "rudder"):
+        return _hull_actuators(cfg, input_kind)
     if cfg.type == "cybership2":
         cs2 = Cybership2Actuators(cfg.cybership2, tau_n_s=cfg.tau_n_s, n_dot_max=cfg.n_dot_max)
         if input_kind == "channels":
@@ -427,9 +438,35 @@ def build_actuators(cfg: ActuatorsConfig, *, input_kind: str = "tau") -> Actuato
     return TauDriven(linear, chain)
 
 
-def controller_limits(cfg: ActuatorsConfig, box: Saturation) -> DeliveredLimits | None:
+def _hull_actuators(cfg: ActuatorsConfig, input_kind: str) -> ActuatorModel:
+    """The underactuated hulls' chains (:mod:`asvpilot_sim.hulls`)."""
+    from asvpilot_sim.hulls import RudderBoat, TwinThrusters
+
+    inner: ActuatorModel
+    if cfg.type == "twin":
+        inner = TwinThrusters(cfg.twin)
+        twin = cfg.twin
+
+        def alloc(tau: Vec3, nu: Vec3) -> Sequence[float]:
+            return twin.allocate(tau).commands
+
+    else:
+        inner = RudderBoat(cfg.rudder, tau_n_s=cfg.tau_n_s)
+        rud = cfg.rudder
+
+        def alloc(tau: Vec3, nu: Vec3) -> Sequence[float]:
+            return rud.allocate(tau, nu).commands
+
+    return inner if input_kind == "channels" else TauDriven(alloc, inner)
+
+
+def controller_limits(cfg: ActuatorsConfig, box: Saturation) -> Limits | None:
     """What a controller clips with offline: the same allocation model the service is given
     for these actuators (so anti-windup sees what is delivered), or None for the plain box."""
+    if cfg.type == "twin":
+        return HullLimits(cfg.twin)
+    if cfg.type == "rudder":
+        return HullLimits(cfg.rudder)
     if cfg.type == "cybership2":
         return DeliveredLimits(box, thrusters=Cybership2Allocator(cfg.cybership2))
     if cfg.type == "omni" and cfg.allocation is not None:

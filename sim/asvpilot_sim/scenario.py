@@ -21,6 +21,8 @@ from typing import Any
 import numpy as np
 
 from asvpilot.allocation import Allocation, ThrusterAllocation
+from asvpilot.control.underactuated_factory import controller_axes
+from asvpilot.hulls import FULL, UNDERACTUATED, HullAllocation, check_axes, parse_axes
 from asvpilot.config import _Ctx, load_dataclass, load_yaml_file, param
 from asvpilot.control.base import Saturation
 from asvpilot.control.factory import ControllerConfig, build_controller
@@ -148,6 +150,13 @@ class ScenarioConfig:
         default_factory=ActuatorsConfig,
         doc="thruster-level actuator model (docs/actuators.md); ideal = the box above",
     )
+    axes: tuple[str, ...] | None = param(
+        None,
+        parse=parse_axes,
+        type_doc="list of surge, sway, yaw, or null",
+        doc="the axes the vessel's actuators have; null: from actuators (twin, rudder: surge, "
+        "yaw; otherwise surge, sway, yaw); every controller must need exactly these",
+    )
     initial: InitialConfig = param(default_factory=InitialConfig, doc="initial state")
     trajectory: TrajectoryConfig = param(doc="reference trajectory")
     controllers: tuple[ControllerConfig, ...] = param(doc="controllers to run, one run each")
@@ -163,11 +172,23 @@ class ScenarioConfig:
         names = [c.name for c in self.controllers]
         if len(set(names)) != len(names):
             raise ValueError(f"controllers: names must be unique, got {names}")
+        for i, c in enumerate(self.controllers):
+            try:
+                check_axes(self.vessel_axes, controller_axes(c), c.name, c.type)
+            except ValueError as exc:
+                raise ValueError(f"controllers[{i}]: {exc}") from None
         if self.physics_rate_hz < self.control_rate_hz:
             raise ValueError("physics_rate_hz must be >= control_rate_hz")
         w = self.metrics.ss_window
         if w is not None and not (0.0 <= w[0] < w[1] <= self.duration):
             raise ValueError(f"metrics.ss_window must satisfy 0 <= t0 < t1 <= duration, got {w}")
+
+    @property
+    def vessel_axes(self) -> tuple[str, ...]:
+        """The vessel's axes: ``axes``, or what its actuators give."""
+        if self.axes is not None:
+            return self.axes
+        return UNDERACTUATED if self.actuators.type in ("twin", "rudder") else FULL
 
     @property
     def saturation(self) -> Saturation:
@@ -299,6 +320,8 @@ def allocated(actuation: Any) -> Sequence[float]:
         return actuation.commands
     if isinstance(actuation, Allocation):
         return actuation.u
+    if isinstance(actuation, HullAllocation):
+        return actuation.commands
     raise TypeError(f"not an allocation: {actuation!r}")
 
 
