@@ -1,0 +1,24 @@
+# Demo: the Otter USV joins and follows a 10 m circle in a 0.1 m/s current (100 s).
+#   asvpilot-sim run config/scenarios/otter-demo.yaml --out runs/otter-demo
+name: otter-demo
+description: Otter USV demo, circle r = 10 m at 0.5 m/s in a 0.1 m/s current, 100 s.
+duration: 100.0
+control_rate_hz: 50.0
+physics_rate_hz: 200.0
+plant:
+  parameters: otter
+actuators:
+  type: twin
+current:
+  velocity_ned: [0.0, 0.1]
+initial:
+  eta: [-2.0, 12.0, 0.0]
+trajectory:
+  type: circle
+  radius: 10.0
+  omega: 0.05
+controllers:
+  - type: una_nn
+    name: una_nn
+  - type: los_pid
+    name: los_pid

@@ -1,0 +1,141 @@
+"""Underactuated hulls: the Otter's 3-DOF reduction, the actuators' limits and allocation, the
+axes check, and the hand-position law's kinematics (issue 19)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from asvpilot.config import ConfigError
+from asvpilot.control.underactuated import HandPositionLaw
+from asvpilot.control.xp import NUMPY, SCALAR
+from asvpilot.hulls import RudderBoatConfig, TwinThrustersConfig
+from asvpilot.model import PARAMETER_SETS
+from asvpilot.trajectory import CircleConfig, build_trajectory
+from asvpilot_sim.hulls import TwinThrusters
+from asvpilot_sim.scenario import load_scenario
+
+SCEN = Path(__file__).resolve().parents[2] / "config" / "scenarios"
+
+
+def _skew(a: np.ndarray) -> np.ndarray:
+    return np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+
+
+def test_otter_set_is_the_3dof_block_of_the_published_6dof_model() -> None:
+    # MSS otter's published data (facts), reduced here independently of asvpilot.model
+    g, rho, L, B = 9.81, 1025.0, 2.0, 1.08
+    m, mp = 55.0, 25.0
+    rp = np.array([0.05, 0.0, -0.35])
+    rg = (m * np.array([0.2, 0.0, -0.2]) + mp * rp) / (m + mp)
+    ig = m * np.diag([(0.4 * B) ** 2, (0.25 * L) ** 2, (0.25 * L) ** 2])
+    ig = ig - m * _skew(rg) @ _skew(rg) - mp * _skew(rp) @ _skew(rp)
+    mrb_cg = np.zeros((6, 6))
+    mrb_cg[:3, :3] = (m + mp) * np.eye(3)
+    mrb_cg[3:, 3:] = ig
+    h = np.eye(6)
+    h[:3, 3:] = _skew(rg).T
+    mrb = h.T @ mrb_cg @ h
+    ma = np.diag([0.1 * m, 1.5 * m, m, 0.2 * ig[0, 0], 0.8 * ig[1, 1], 1.7 * ig[2, 2]])
+    M = (mrb + ma)[np.ix_([0, 1, 5], [0, 1, 5])]
+    p = PARAMETER_SETS["otter"]
+    assert p.m11 == pytest.approx(M[0, 0], rel=1e-6)
+    assert p.m22 == pytest.approx(M[1, 1], rel=1e-6)
+    assert p.m23 == pytest.approx(M[1, 2], rel=1e-6)
+    assert p.m33 == pytest.approx(M[2, 2], rel=1e-6)
+    assert p.d11.c0 == pytest.approx(24.4 * g / (6 * 0.5144), rel=1e-6)
+    assert p.d22.c0 == pytest.approx(M[1, 1])  # T_sway = 1 s
+    assert p.d33.c0 == pytest.approx(M[2, 2], rel=1e-6)  # T_yaw = 1 s
+    draft = (m + mp) / rho / (2 * 0.4 * 0.25 * L)
+    cd = np.interp(0.25 / (2 * draft), [0.5585, 0.6464], [1.0836, 0.9986])  # Hoerner
+    k = 0.5 * 1026.0 * draft * cd
+    assert p.d22.c_v == pytest.approx(k * L, rel=1e-3)
+    assert p.d33.c_r == pytest.approx(10 * M[2, 2] + k * L**4 / 32, rel=1e-3)
+
+
+def test_twin_limits_keep_both_thrusts_in_range_yaw_first() -> None:
+    cfg = TwinThrustersConfig()
+    lim = cfg.limits()
+    rng = np.random.default_rng(3)
+    for _ in range(500):
+        X, N = rng.uniform(-400, 400), rng.uniform(-120, 120)
+        (x, y, n), sat, _ = lim.limit(SCALAR, X, 0.0, N, (0.0, 0.0, 0.0))
+        tp, ts = 0.5 * (x + n / cfg.b), 0.5 * (x - n / cfg.b)
+        assert y == 0.0
+        for t in (tp, ts):
+            assert -cfg.thrust_rev - 1e-9 <= t <= cfg.thrust_max + 1e-9
+        if abs(N) <= lim.n_lim:
+            assert n == N  # the yaw moment is kept whenever it is feasible at all
+        assert sat[0] == (x != X) and sat[2] == (n != N)
+    # the same kernel over arrays
+    X = rng.uniform(-400, 400, 64)
+    N = rng.uniform(-120, 120, 64)
+    (xa, _, na), _, _ = lim.limit(NUMPY, X, 0.0 * X, N, None)
+    for i in range(64):
+        (xs, _, ns), _, _ = lim.limit(SCALAR, float(X[i]), 0.0, float(N[i]), None)
+        assert xa[i] == xs and na[i] == ns
+
+
+def test_twin_allocation_delivers_its_tau_through_the_plant_thrusters() -> None:
+    cfg = TwinThrustersConfig()
+    plant = TwinThrusters(cfg)
+    for tau in [(50.0, 0.0, 10.0), (-30.0, 0.0, -5.0), (300.0, 0.0, 60.0)]:
+        a = cfg.allocate(tau)
+        plant.reset()
+        for _ in range(200):  # 2 s: the 0.1 s shaft lag settles
+            got = plant.apply(a.commands, (0.0, 0.0, 0.0), 0.01)
+        assert got[0] == pytest.approx(a.delivered[0], abs=1e-6)
+        assert got[2] == pytest.approx(a.delivered[2], abs=1e-6)
+    assert max(plant.peak_thrust) <= cfg.thrust_max * (1 + 1e-12)
+
+
+def test_rudder_gives_no_yaw_without_thrust_and_clips_to_the_slipstream() -> None:
+    cfg = RudderBoatConfig()
+    lim = cfg.limits()
+    (x, y, n), sat, _ = lim.limit(SCALAR, 0.0, 0.0, 0.5, (0.0, 0.0, 0.0))
+    assert n == 0.0 and sat[2]
+    (x, y, n), sat, _ = lim.limit(SCALAR, 2.0, 0.0, 5.0, (0.0, 0.0, 0.0))
+    assert n == pytest.approx(abs(cfg.x_rudder) * cfg.k_lift * cfg.delta_max * 2.0)
+    assert y == pytest.approx(n / cfg.x_rudder)  # the rudder's sway force comes with N
+
+
+def test_hand_point_moves_as_commanded() -> None:
+    """With u = u_c and r = r_c the hand point's velocity is the wanted w (zero error: the
+    reference's own velocity), whatever v is."""
+    law = HandPositionLaw(l=0.7, k=0.5, offset="tangent")
+    ref = build_trajectory(CircleConfig(type="circle", radius=10.0, omega=0.05)).reference(3.0)
+    psi = ref.psi_d + 0.2
+    x = ref.x_d + 0.7 * math.cos(ref.psi_d) - 0.7 * math.cos(psi)
+    y = ref.y_d + 0.7 * math.sin(ref.psi_d) - 0.7 * math.sin(psi)
+    v = 0.13
+    u_c, r_c, *_ = law.command((x, y, psi), (0.4, v, 0.0), ref, 0.02)
+    c, s = math.cos(psi), math.sin(psi)
+    p_dot = (c * u_c - s * (v + 0.7 * r_c), s * u_c + c * (v + 0.7 * r_c))
+    pd_dot = (
+        ref.x_d_dot - 0.7 * ref.r_d * math.sin(ref.psi_d),
+        ref.y_d_dot + 0.7 * ref.r_d * math.cos(ref.psi_d),
+    )
+    assert p_dot == pytest.approx(pd_dot, abs=1e-12)
+
+
+def test_fully_actuated_controller_on_an_underactuated_vessel_is_refused(tmp_path: Path) -> None:
+    text = (SCEN / "otter-circle.yaml").read_text()
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(text + "  - type: nn\n    name: nn_full\n")
+    with pytest.raises(ConfigError) as exc:
+        load_scenario(bad)
+    msg = str(exc.value)
+    assert "\n" not in msg
+    assert "nn_full" in msg and "fully actuated" in msg and "surge, sway, yaw" in msg
+    assert "underactuated (axes: surge, yaw)" in msg and str(bad) in msg
+    # and the reverse: an underactuated controller on Cybership II with its bow thruster
+    rev = tmp_path / "rev.yaml"
+    rev.write_text(
+        (SCEN / "realistic-circle.yaml").read_text() + "  - type: los_pid\n    name: los\n"
+    )
+    with pytest.raises(ConfigError) as exc:
+        load_scenario(rev)
+    assert "'los'" in str(exc.value) and "vessel is fully actuated" in str(exc.value)
