@@ -75,17 +75,19 @@ def parse_axes(value: Any, ctx: Any) -> tuple[str, ...] | None:
     return tuple(value)
 
 
-def check_axes(vessel: Sequence[str], controller: Sequence[str], name: str, kind: str) -> None:
+def check_axes(vessel: Sequence[str], controller: Sequence[str], label: str) -> None:
     """Raise ValueError (one line, naming both) unless the controller needs exactly the
     vessel's axes: a fully actuated law on a twin-thruster hull asks for a sway force that
-    does not exist; an underactuated law on a fully actuated hull leaves its sway unused."""
+    does not exist; an underactuated law on a fully actuated hull leaves its sway unused.
+    ``label`` names the controller (e.g. ``controllers[2] 'nn' (type nn)``)."""
     if tuple(vessel) == tuple(controller):
         return
     what = "fully actuated" if tuple(controller) == FULL else "underactuated"
     vessel_kind = "fully actuated" if tuple(vessel) == FULL else "underactuated"
+    article = "a" if what == "fully actuated" else "an"
     raise ValueError(
-        f"controller '{name}' (type {kind}) is a {what} controller (axes: "
-        f"{axes_text(controller)}) but the vessel is {vessel_kind} (axes: {axes_text(vessel)})"
+        f"a controller for the vessel's axes ({axes_text(vessel)}: {vessel_kind}); {label} is "
+        f"{article} {what} controller (axes: {axes_text(controller)})"
     )
 
 

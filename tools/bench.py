@@ -440,7 +440,11 @@ def bench_sweep(*, quick: bool, full: bool, full_out: Path | None = None) -> dic
         for w in (1, 2):
             load = os.getloadavg()[0]
             rep = run_sweep(
-                dplan, Path(tmp) / f"w{w}", chunk_size=dchunk, workers=w, progress=False,
+                dplan,
+                Path(tmp) / f"w{w}",
+                chunk_size=dchunk,
+                workers=w,
+                progress=False,
                 plots=False,
             )
             scaling[f"workers_{w}"] = {"wall_s": rep.wall_time_s, "loadavg_1min": load,

@@ -34,9 +34,28 @@ __all__ = ["LOSPIDController"]
 class LOSPIDController:
     """LOS guidance + PID speed / yaw-rate loops (see module docstring); tau = (X, 0, N)."""
 
-    __slots__ = ("_first", "_iu", "_ir", "_r_prev", "_z", "delta", "ff_r", "ff_u", "k_i", "k_psi",
-                 "k_s", "kd_r", "ki_r", "ki_u", "kp_r", "kp_u", "name", "r_max", "saturation",
-                 "xp")  # fmt: skip
+    __slots__ = (
+        "_first",
+        "_ir",
+        "_iu",
+        "_r_prev",
+        "_z",
+        "delta",
+        "ff_r",
+        "ff_u",
+        "k_i",
+        "k_psi",
+        "k_s",
+        "kd_r",
+        "ki_r",
+        "ki_u",
+        "kp_r",
+        "kp_u",
+        "name",
+        "r_max",
+        "saturation",
+        "xp",
+    )
 
     def __init__(
         self,

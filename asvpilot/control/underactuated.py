@@ -104,10 +104,32 @@ class HandPositionLaw:
         Time constant of the heading filter (``offset: filtered``) [s].
     T_v : float
         Time constant of the v_dot estimate [s].
+    u_min : float
+        Floor of the surge command [m/s]: the internal dynamics need forward speed, and a
+        rudder needs thrust to steer. Where the floor acts, P is not tracked exactly (the
+        hull keeps moving forward and turns towards the reference).
+    sway_gain : float
+        1: cancel the measured sway in r_c (exact); 0: leave it to the feedback (for hulls
+        whose sway follows the yaw rate strongly: the loop r -> v -> r_c has gain x_p / l,
+        x_p the pivot point's distance, and must stay below 1).
     """
 
-    __slots__ = ("T_f", "T_v", "_first", "_psi_f", "_v_prev", "_vd", "k", "l", "offset", "v_max",
-                 "xp")  # fmt: skip
+    __slots__ = (
+        "T_f",
+        "T_v",
+        "_filtered",
+        "_first",
+        "_psi_f",
+        "_v_prev",
+        "_vd",
+        "k",
+        "l",
+        "offset",
+        "sway_gain",
+        "u_min",
+        "v_max",
+        "xp",
+    )
 
     def __init__(
         self,
@@ -118,6 +140,8 @@ class HandPositionLaw:
         offset: Offset = "filtered",
         T_f: float = 2.0,
         T_v: float = 0.2,
+        u_min: float = 0.0,
+        sway_gain: float = 1.0,
         xp: Namespace = SCALAR,
     ) -> None:
         if not (l > 0 and k > 0 and T_f > 0 and T_v > 0):
@@ -130,8 +154,11 @@ class HandPositionLaw:
         self.k = float(k)
         self.v_max = v_max
         self.offset: Offset = offset
+        self._filtered = offset == "filtered"
         self.T_f = float(T_f)
         self.T_v = float(T_v)
+        self.u_min = float(u_min)
+        self.sway_gain = float(sway_gain)
         self.xp = xp
         self.reset()
 
@@ -160,7 +187,7 @@ class HandPositionLaw:
         v_dot = self._vd
         c = xp.cos(psi)
         s = xp.sin(psi)
-        if self.offset == "tangent":
+        if not self._filtered:
             th, th_d, th_dd = ref.psi_d, ref.r_d, ref.r_d_dot
         else:
             th = self._psi_f
@@ -194,11 +221,12 @@ class HandPositionLaw:
         w2_d = pd2_dd + f2_d
         a_b = c * w1 + s * w2
         b_b = -s * w1 + c * w2
-        u_c = a_b
-        r_c = (b_b - v) / lh
-        u_c_dot = r * b_b + c * w1_d + s * w2_d
-        r_c_dot = (-r * a_b - s * w1_d + c * w2_d - v_dot) / lh
-        if self.offset == "filtered" and dt > 0.0:
+        low = a_b < self.u_min  # forward speed condition: never ask the hull to back up
+        u_c = xp.where(low, self.u_min, a_b)
+        r_c = (b_b - self.sway_gain * v) / lh
+        u_c_dot = xp.where(low, 0.0, r * b_b + c * w1_d + s * w2_d)
+        r_c_dot = (-r * a_b - s * w1_d + c * w2_d - self.sway_gain * v_dot) / lh
+        if self._filtered and dt > 0.0:
             self._psi_f = xp.wrap_pi(th + dt * th_d)
         return u_c, r_c, u_c_dot, r_c_dot, c * e1 + s * e2, -s * e1 + c * e2, v_dot
 
@@ -239,8 +267,21 @@ class UnderactuatedNN:
     anti_windup : "freeze", "auxiliary" or "off"
     """
 
-    __slots__ = ("K_c", "K_d", "K_e", "_aux", "anti_windup", "aux_mass_min", "eps", "law", "name",
-                 "network", "saturation", "xp")  # fmt: skip
+    __slots__ = (
+        "K_c",
+        "K_d",
+        "K_e",
+        "_aux",
+        "_aw",
+        "anti_windup",
+        "aux_mass_min",
+        "eps",
+        "law",
+        "name",
+        "network",
+        "saturation",
+        "xp",
+    )
 
     def __init__(
         self,
@@ -273,6 +314,7 @@ class UnderactuatedNN:
         self.K_e = float(K_e)
         self.saturation: Limits = saturation or Saturation()
         self.anti_windup: AntiWindup = anti_windup
+        self._aw = _ANTI_WINDUP[anti_windup]
         self.aux_mass_min = float(aux_mass_min)
         self.name = name
         self.xp = xp
@@ -309,22 +351,7 @@ class UnderactuatedNN:
         cmd_r = (kr * e_r + _dot(fr, w[N_SURGE:]) + dr * xp.tanh(e_r * inv)
                  - ke * self.law.l * kin[5])  # fmt: skip
         tau, sat, act = self.saturation.limit(xp, cmd_u, 0.0 * cmd_u, cmd_r, nu)
-        if self.anti_windup == "freeze":
-            l_u = xp.where(sat[0], 0.0, e_u)
-            l_r = xp.where(sat[2], 0.0, e_r)
-        elif self.anti_windup == "auxiliary":
-            z = self._aux
-            l_u, l_r = e_u - z[0], e_r - z[1]
-            if dt > 0.0:
-                fl = self.aux_mass_min
-                m_u = xp.where(w[0] > fl, w[0], fl)
-                m_r = xp.where(w[N_SURGE] > fl, w[N_SURGE], fl)
-                self._aux = [
-                    z[0] + dt * (-(ku + 1.0) * z[0] - (tau[0] - cmd_u)) / m_u,
-                    z[1] + dt * (-(kr + 1.0) * z[1] - (tau[2] - cmd_r)) / m_r,
-                ]
-        else:
-            l_u, l_r = e_u, e_r
+        l_u, l_r = self._aw(self, xp, e_u, e_r, sat, tau, cmd_u, cmd_r, w, dt)
         if net.learning:
             net.update([f * l_u for f in fu] + [f * l_r for f in fr], dt)
         wt = tuple(net.w)
@@ -344,3 +371,41 @@ class UnderactuatedNN:
 
 def _dot(f: Sequence[Any], w: Sequence[Any]) -> Any:
     return sum(map(mul, f, w))
+
+
+def _aw_off(
+    ctl: UnderactuatedNN, xp: Namespace, e_u: Any, e_r: Any, sat: Any, tau: Any, cmd_u: Any,
+    cmd_r: Any, w: Any, dt: float,
+) -> tuple[Any, Any]:  # fmt: skip
+    """Anti-windup ``off``: learn from the full velocity errors."""
+    return e_u, e_r
+
+
+def _aw_freeze(
+    ctl: UnderactuatedNN, xp: Namespace, e_u: Any, e_r: Any, sat: Any, tau: Any, cmd_u: Any,
+    cmd_r: Any, w: Any, dt: float,
+) -> tuple[Any, Any]:  # fmt: skip
+    """Anti-windup ``freeze``: an axis the actuators clipped does not learn this step."""
+    return xp.where(sat[0], 0.0, e_u), xp.where(sat[2], 0.0, e_r)
+
+
+def _aw_auxiliary(
+    ctl: UnderactuatedNN, xp: Namespace, e_u: Any, e_r: Any, sat: Any, tau: Any, cmd_u: Any,
+    cmd_r: Any, w: Any, dt: float,
+) -> tuple[Any, Any]:  # fmt: skip
+    """Anti-windup ``auxiliary``: learn from e_c - z, ``M_hat z_dot = -(K + 1) z - (tau -
+    tau_cmd)`` per axis (as :mod:`asvpilot.control.nn`), M_hat = W's m11, m33 (floored)."""
+    z = ctl._aux
+    if dt > 0.0:
+        fl = ctl.aux_mass_min
+        ku, kr = ctl.K_c
+        m_u = xp.where(w[0] > fl, w[0], fl)
+        m_r = xp.where(w[N_SURGE] > fl, w[N_SURGE], fl)
+        ctl._aux = [
+            z[0] + dt * (-(ku + 1.0) * z[0] - (tau[0] - cmd_u)) / m_u,
+            z[1] + dt * (-(kr + 1.0) * z[1] - (tau[2] - cmd_r)) / m_r,
+        ]
+    return e_u - z[0], e_r - z[1]
+
+
+_ANTI_WINDUP = {"off": _aw_off, "freeze": _aw_freeze, "auxiliary": _aw_auxiliary}

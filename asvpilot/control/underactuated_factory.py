@@ -35,7 +35,9 @@ class UnderactuatedNNConfig:
 
     type: Literal["una_nn"] = param(doc="controller kind")
     name: str = param("una_nn", doc="label used for output files and tables")
-    l: float = param(0.5, gt=0.0, le=20.0, unit="m", doc="hand point's distance ahead of the CG")
+    l: float = param(  # noqa: E741 (the literature's symbol)
+        0.5, gt=0.0, le=20.0, unit="m", doc="hand point's distance ahead of the CG"
+    )
     k: float = param(0.5, gt=0.0, le=50.0, unit="1/s", doc="gain of the hand point's error")
     v_max: float | None = param(
         0.5, gt=0.0, unit="m/s", doc="bound of the feedback velocity (null: unbounded)"
@@ -47,6 +49,20 @@ class UnderactuatedNNConfig:
     )
     T_f: float = param(2.0, gt=0.0, le=100.0, unit="s", doc="heading filter time constant")
     T_v: float = param(0.2, gt=0.0, le=10.0, unit="s", doc="v_dot estimate time constant")
+    u_min: float = param(
+        0.0,
+        ge=0.0,
+        le=5.0,
+        unit="m/s",
+        doc="floor of the surge command (forward speed condition; a rudder needs thrust)",
+    )
+    sway_gain: float = param(
+        1.0,
+        ge=0.0,
+        le=1.0,
+        doc="1: cancel the measured sway in the yaw-rate command (exact hand-point kinematics); "
+        "0: leave it to the feedback (hulls that sway strongly with the yaw rate)",
+    )
     K_c: tuple[float, float] = param((100.0, 50.0), doc="velocity-error gains (surge, yaw)")
     K_d: tuple[float, float] = param((2.0, 1.0), doc="robust term gains (surge, yaw)")
     eps: float = param(0.02, gt=0.0, doc="robust term boundary layer", unit="m/s, rad/s")
@@ -152,7 +168,14 @@ def build_underactuated(
     )
     net.learning = cfg.learning
     law = HandPositionLaw(
-        l=cfg.l, k=cfg.k, v_max=cfg.v_max, offset=cfg.offset, T_f=cfg.T_f, T_v=cfg.T_v
+        l=cfg.l,
+        k=cfg.k,
+        v_max=cfg.v_max,
+        offset=cfg.offset,
+        T_f=cfg.T_f,
+        T_v=cfg.T_v,
+        u_min=cfg.u_min,
+        sway_gain=cfg.sway_gain,
     )
     return UnderactuatedNN(
         law=law,

@@ -7,6 +7,8 @@ from pathlib import Path
 from typing import Any, Literal
 
 from asvpilot.allocation import AllocationConfig, Cybership2ThrustersConfig
+from asvpilot.control.underactuated_factory import controller_axes
+from asvpilot.hulls import FULL, check_axes, parse_axes
 from asvpilot.config import _Ctx, load_dataclass, load_yaml_file, param
 from asvpilot.control.factory import ControllerConfig, NNConfig
 from asvpilot.link.setpoint import ActuatorSlots, RcChannels
@@ -75,6 +77,13 @@ class ControlConfig:
     controller: ControllerConfig = param(
         default_factory=_default_controller, doc="controller (as in a scenario's controllers list)"
     )
+    axes: tuple[str, ...] | None = param(
+        None,
+        parse=parse_axes,
+        type_doc="list of surge, sway, yaw, or null",
+        doc="the axes the vessel's actuators have ([surge, yaw]: skid steering, motorboat); "
+        "null: surge, sway, yaw. The controller must need exactly these",
+    )
     trajectory: TrajectoryConfig = param(
         default_factory=_default_trajectory, doc="reference trajectory (as in a scenario)"
     )
@@ -101,6 +110,10 @@ class ControlConfig:
     phase_margin_ms: float = param(
         0.5, ge=0.0, le=20.0, unit="ms", doc="tick this long after the expected pose arrival"
     )
+
+    def __post_init__(self) -> None:
+        c = self.controller
+        check_axes(self.axes or FULL, controller_axes(c), f"'{c.name}' (type {c.type})")
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -21,11 +21,11 @@ from typing import Any
 import numpy as np
 
 from asvpilot.allocation import Allocation, ThrusterAllocation
-from asvpilot.control.underactuated_factory import controller_axes
-from asvpilot.hulls import FULL, UNDERACTUATED, HullAllocation, check_axes, parse_axes
 from asvpilot.config import _Ctx, load_dataclass, load_yaml_file, param
 from asvpilot.control.base import Saturation
 from asvpilot.control.factory import ControllerConfig, build_controller
+from asvpilot.control.underactuated_factory import controller_axes
+from asvpilot.hulls import FULL, UNDERACTUATED, HullAllocation, check_axes, parse_axes
 from asvpilot.model import ModelConfig, build_params
 from asvpilot.runlog import COLUMNS, run_row, summary_metrics
 from asvpilot.trajectory import TrajectoryConfig, build_trajectory
@@ -173,10 +173,8 @@ class ScenarioConfig:
         if len(set(names)) != len(names):
             raise ValueError(f"controllers: names must be unique, got {names}")
         for i, c in enumerate(self.controllers):
-            try:
-                check_axes(self.vessel_axes, controller_axes(c), c.name, c.type)
-            except ValueError as exc:
-                raise ValueError(f"controllers[{i}]: {exc}") from None
+            label = f"controllers[{i}] '{c.name}' (type {c.type})"
+            check_axes(self.vessel_axes, controller_axes(c), label)
         if self.physics_rate_hz < self.control_rate_hz:
             raise ValueError("physics_rate_hz must be >= control_rate_hz")
         w = self.metrics.ss_window

@@ -77,4 +77,6 @@ def path_run(
     cfg: ScenarioConfig, controllers: tuple[ControllerConfig, ...] | None = None
 ) -> dict[str, dict[str, Any]]:
     """Figures of every controller (or of ``controllers``) on the scenario."""
-    return {c.name: run_figures(cfg, run_controller(cfg, c)) for c in controllers or cfg.controllers}
+    return {
+        c.name: run_figures(cfg, run_controller(cfg, c)) for c in controllers or cfg.controllers
+    }

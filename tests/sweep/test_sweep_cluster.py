@@ -64,10 +64,21 @@ def test_two_workers_one_killed_same_rows_and_early_progress(tmp_path: Path) -> 
         for _ in range(2):
             workers.append(
                 subprocess.Popen(
-                    [sys.executable, "-m", "distributed.cli.dask_worker", addr, "--nworkers",
-                     "1", "--nthreads", "1", "--no-dashboard", "--host", "127.0.0.1"],
+                    [
+                        sys.executable,
+                        "-m",
+                        "distributed.cli.dask_worker",
+                        addr,
+                        "--nworkers",
+                        "1",
+                        "--nthreads",
+                        "1",
+                        "--no-dashboard",
+                        "--host",
+                        "127.0.0.1",
+                    ],
                     **QUIET,
-                )  # fmt: skip
+                )
             )
         import distributed
 

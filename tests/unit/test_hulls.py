@@ -95,9 +95,9 @@ def test_twin_allocation_delivers_its_tau_through_the_plant_thrusters() -> None:
 def test_rudder_gives_no_yaw_without_thrust_and_clips_to_the_slipstream() -> None:
     cfg = RudderBoatConfig()
     lim = cfg.limits()
-    (x, y, n), sat, _ = lim.limit(SCALAR, 0.0, 0.0, 0.5, (0.0, 0.0, 0.0))
+    (_x, _y, n), sat, _ = lim.limit(SCALAR, 0.0, 0.0, 0.5, (0.0, 0.0, 0.0))
     assert n == 0.0 and sat[2]
-    (x, y, n), sat, _ = lim.limit(SCALAR, 2.0, 0.0, 5.0, (0.0, 0.0, 0.0))
+    (_x, y, n), sat, _ = lim.limit(SCALAR, 2.0, 0.0, 5.0, (0.0, 0.0, 0.0))
     assert n == pytest.approx(abs(cfg.x_rudder) * cfg.k_lift * cfg.delta_max * 2.0)
     assert y == pytest.approx(n / cfg.x_rudder)  # the rudder's sway force comes with N
 
@@ -129,8 +129,9 @@ def test_fully_actuated_controller_on_an_underactuated_vessel_is_refused(tmp_pat
         load_scenario(bad)
     msg = str(exc.value)
     assert "\n" not in msg
-    assert "nn_full" in msg and "fully actuated" in msg and "surge, sway, yaw" in msg
-    assert "underactuated (axes: surge, yaw)" in msg and str(bad) in msg
+    assert "controllers[3] 'nn_full' (type nn) is a fully actuated controller" in msg
+    assert "(axes: surge, sway, yaw)" in msg
+    assert "the vessel's axes (surge, yaw: underactuated)" in msg and str(bad) in msg
     # and the reverse: an underactuated controller on Cybership II with its bow thruster
     rev = tmp_path / "rev.yaml"
     rev.write_text(
@@ -138,4 +139,20 @@ def test_fully_actuated_controller_on_an_underactuated_vessel_is_refused(tmp_pat
     )
     with pytest.raises(ConfigError) as exc:
         load_scenario(rev)
-    assert "'los'" in str(exc.value) and "vessel is fully actuated" in str(exc.value)
+    assert "'los' (type los_pid) is a underactuated" not in str(exc.value)
+    assert "'los' (type los_pid) is an underactuated controller" in str(exc.value)
+    assert "the vessel's axes (surge, sway, yaw: fully actuated)" in str(exc.value)
+
+
+def test_service_refuses_a_fully_actuated_controller_on_a_skid_steer_boat(tmp_path: Path) -> None:
+    from asvpilot.service.config import load_service_config
+
+    cfg = tmp_path / "svc.yaml"
+    cfg.write_text("control:\n  axes: [surge, yaw]\n")
+    with pytest.raises(ConfigError) as exc:
+        load_service_config(cfg)
+    msg = str(exc.value)
+    assert "\n" not in msg and "'nn' (type nn) is a fully actuated controller" in msg
+    ok = tmp_path / "ok.yaml"
+    ok.write_text("control:\n  axes: [surge, yaw]\n  controller: {type: una_nn}\n")
+    assert load_service_config(ok).control.axes == ("surge", "yaw")
