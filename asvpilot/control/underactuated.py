@@ -108,10 +108,12 @@ class HandPositionLaw:
         Floor of the surge command [m/s]: the internal dynamics need forward speed, and a
         rudder needs thrust to steer. Where the floor acts, P is not tracked exactly (the
         hull keeps moving forward and turns towards the reference).
-    sway_gain : float
-        1: cancel the measured sway in r_c (exact); 0: leave it to the feedback (for hulls
-        whose sway follows the yaw rate strongly: the loop r -> v -> r_c has gain x_p / l,
-        x_p the pivot point's distance, and must stay below 1).
+    T_s : float
+        0: cancel the measured sway in r_c (exact). > 0: cancel a first-order filter of it
+        with this time constant [s], for hulls whose sway follows the yaw rate strongly: the
+        loop r -> v -> r_c has gain x_p / l (x_p the pivot point's distance) and must stay
+        below 1 at the loop's frequencies; the filter cuts it there and still removes the
+        steady sideslip.
     """
 
     __slots__ = (
@@ -125,7 +127,8 @@ class HandPositionLaw:
         "k",
         "l",
         "offset",
-        "sway_gain",
+        "T_s",
+        "_vf",
         "u_min",
         "v_max",
         "xp",
@@ -141,7 +144,7 @@ class HandPositionLaw:
         T_f: float = 2.0,
         T_v: float = 0.2,
         u_min: float = 0.0,
-        sway_gain: float = 1.0,
+        T_s: float = 0.0,
         xp: Namespace = SCALAR,
     ) -> None:
         if not (l > 0 and k > 0 and T_f > 0 and T_v > 0):
@@ -158,7 +161,9 @@ class HandPositionLaw:
         self.T_f = float(T_f)
         self.T_v = float(T_v)
         self.u_min = float(u_min)
-        self.sway_gain = float(sway_gain)
+        if not T_s >= 0:
+            raise ValueError("T_s must be >= 0")
+        self.T_s = float(T_s)
         self.xp = xp
         self.reset()
 
@@ -167,6 +172,7 @@ class HandPositionLaw:
         self._psi_f: Any = 0.0
         self._v_prev: Any = 0.0
         self._vd: Any = 0.0
+        self._vf: Any = 0.0
 
     def command(self, eta: Any, nu: Any, ref: Any, dt: float) -> tuple[Any, ...]:
         """(u_c, r_c, u_c_dot, r_c_dot, ex_b, ey_b, v_dot): the commands, their derivatives,
@@ -179,12 +185,20 @@ class HandPositionLaw:
             self._psi_f = psi + 0.0 * x
             self._v_prev = v + 0.0 * x
             self._vd = 0.0 * x
+            self._vf = v + 0.0 * x
             self._first = False
         if dt > 0.0:  # v_dot: filtered backward difference
             a = dt / (self.T_v + dt)
             self._vd = self._vd + a * ((v - self._v_prev) / dt - self._vd)
         self._v_prev = v
         v_dot = self._vd
+        if self.T_s > 0.0:
+            v_s = self._vf
+            v_s_dot = (v - v_s) / self.T_s
+            if dt > 0.0:
+                self._vf = v_s + dt * v_s_dot
+        else:
+            v_s, v_s_dot = v, v_dot
         c = xp.cos(psi)
         s = xp.sin(psi)
         if not self._filtered:
@@ -223,9 +237,9 @@ class HandPositionLaw:
         b_b = -s * w1 + c * w2
         low = a_b < self.u_min  # forward speed condition: never ask the hull to back up
         u_c = xp.where(low, self.u_min, a_b)
-        r_c = (b_b - self.sway_gain * v) / lh
+        r_c = (b_b - v_s) / lh
         u_c_dot = xp.where(low, 0.0, r * b_b + c * w1_d + s * w2_d)
-        r_c_dot = (-r * a_b - s * w1_d + c * w2_d - self.sway_gain * v_dot) / lh
+        r_c_dot = (-r * a_b - s * w1_d + c * w2_d - v_s_dot) / lh
         if self._filtered and dt > 0.0:
             self._psi_f = xp.wrap_pi(th + dt * th_d)
         return u_c, r_c, u_c_dot, r_c_dot, c * e1 + s * e2, -s * e1 + c * e2, v_dot

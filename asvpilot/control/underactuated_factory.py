@@ -56,12 +56,13 @@ class UnderactuatedNNConfig:
         unit="m/s",
         doc="floor of the surge command (forward speed condition; a rudder needs thrust)",
     )
-    sway_gain: float = param(
-        1.0,
+    T_s: float = param(
+        0.0,
         ge=0.0,
-        le=1.0,
-        doc="1: cancel the measured sway in the yaw-rate command (exact hand-point kinematics); "
-        "0: leave it to the feedback (hulls that sway strongly with the yaw rate)",
+        le=100.0,
+        unit="s",
+        doc="0: cancel the measured sway in the yaw-rate command (exact hand-point kinematics); "
+        "> 0: cancel a low-pass of it (hulls that sway strongly with the yaw rate: motorboats)",
     )
     K_c: tuple[float, float] = param((100.0, 50.0), doc="velocity-error gains (surge, yaw)")
     K_d: tuple[float, float] = param((2.0, 1.0), doc="robust term gains (surge, yaw)")
@@ -175,7 +176,7 @@ def build_underactuated(
         T_f=cfg.T_f,
         T_v=cfg.T_v,
         u_min=cfg.u_min,
-        sway_gain=cfg.sway_gain,
+        T_s=cfg.T_s,
     )
     return UnderactuatedNN(
         law=law,

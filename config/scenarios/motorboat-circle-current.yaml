@@ -1,19 +1,17 @@
-# A rudder motorboat (one throttle, one rudder: surge force and a yaw moment that needs thrust)
-# on a circle of radius 10 m at 0.5 m/s in a 0.1 m/s current. Hull: Cybership II (Skjetne
-# 2004), its two propellers driven together and its two rudders together, no bow thruster.
+# Rudder motorboat: Cybership II (Skjetne 2004) with its two propellers as one throttle and its
+# two rudders as one steering, no bow thruster (surge force, and a yaw moment only with thrust).
+# Circle r = 10 m at 0.5 m/s in a 0.1 m/s current. docs/underactuated.md.
 name: motorboat-circle-current
-description: >
-  Cybership II hull as a motorboat (throttle + rudder), circle r = 10 m at 0.5 m/s,
-  current 0.1 m/s east; start 2 m off, at rest.
+description: Cybership II motorboat (throttle + rudder), circle r = 10 m at 0.5 m/s, current 0.1 m/s east; start 2 m off, at rest.
 duration: 300.0
 control_rate_hz: 50.0
 physics_rate_hz: 500.0
 plant:
   parameters: skjetne2004
-current:
-  velocity_ned: [0.0, 0.1]
 actuators:
   type: rudder
+current:
+  velocity_ned: [0.0, 0.1]
 initial:
   eta: [-2.0, 12.0, 0.0]
 trajectory:
@@ -23,18 +21,26 @@ trajectory:
 controllers:
   - type: una_nn
     name: una_nn
-    l: 0.5
-    K_c: [20.0, 5.0]
+    l: 1.0
+    k: 0.3
+    v_max: 0.3
+    u_min: 0.2
+    T_s: 30.0
+    K_c: [10.0, 1.0]
     K_d: [0.3, 0.1]
-    K_e: 2.0
+    K_e: 0.5
     Gamma: 5.0
     Gamma_bias: 5.0
   - type: una_nn
     name: una_nn_no_learning
-    l: 0.5
-    K_c: [20.0, 5.0]
+    l: 1.0
+    k: 0.3
+    v_max: 0.3
+    u_min: 0.2
+    T_s: 30.0
+    K_c: [10.0, 1.0]
     K_d: [0.3, 0.1]
-    K_e: 2.0
+    K_e: 0.5
     learning: false
   - type: los_pid
     name: los_pid

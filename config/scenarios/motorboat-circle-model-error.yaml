@@ -1,0 +1,55 @@
+# Rudder motorboat: Cybership II (Skjetne 2004) with its two propellers as one throttle and its
+# two rudders as one steering, no bow thruster (surge force, and a yaw moment only with thrust).
+# Circle in the 0.1 m/s current with a 30 % model error: the controller starts from the
+# nominal Cybership II model, the plant's masses and damping are 30 % larger.
+name: motorboat-circle-model-error
+description: Cybership II motorboat circle r = 10 m at 0.5 m/s, current 0.1 m/s; plant masses and damping x 1.3 against the nominal model.
+duration: 300.0
+control_rate_hz: 50.0
+physics_rate_hz: 500.0
+plant:
+  parameters: skjetne2004
+  mass_scale: 1.3
+  damping_scale: 1.3
+actuators:
+  type: rudder
+current:
+  velocity_ned: [0.0, 0.1]
+initial:
+  eta: [-2.0, 12.0, 0.0]
+trajectory:
+  type: circle
+  radius: 10.0
+  omega: 0.05
+controllers:
+  - type: una_nn
+    name: una_nn
+    l: 1.0
+    k: 0.3
+    v_max: 0.3
+    u_min: 0.2
+    T_s: 30.0
+    K_c: [10.0, 1.0]
+    K_d: [0.3, 0.1]
+    K_e: 0.5
+    Gamma: 5.0
+    Gamma_bias: 5.0
+    w0_model: {parameters: skjetne2004}
+  - type: una_nn
+    name: una_nn_no_learning
+    l: 1.0
+    k: 0.3
+    v_max: 0.3
+    u_min: 0.2
+    T_s: 30.0
+    K_c: [10.0, 1.0]
+    K_d: [0.3, 0.1]
+    K_e: 0.5
+    learning: false
+    w0_model: {parameters: skjetne2004}
+  - type: los_pid
+    name: los_pid
+    kp_u: 20.0
+    ki_u: 4.0
+    kp_r: 5.0
+    ki_r: 1.0

@@ -1,0 +1,56 @@
+# Rudder motorboat: Cybership II (Skjetne 2004) with its two propellers as one throttle and its
+# two rudders as one steering, no bow thruster (surge force, and a yaw moment only with thrust).
+# Lawnmower survey: 4 legs of 40 m, 10 m apart, 0.5 m/s.
+name: motorboat-lawnmower
+description: Cybership II motorboat, lawnmower 4 x 40 m legs, 10 m spacing, 0.5 m/s, 16 s turns.
+duration: 480.0
+control_rate_hz: 50.0
+physics_rate_hz: 500.0
+plant:
+  parameters: skjetne2004
+actuators:
+  type: rudder
+
+initial:
+  eta: [-2.0, -2.0, 0.0]
+trajectory:
+  type: lawnmower
+  start: [0.0, 0.0]
+  leg_length: 40.0
+  spacing: 10.0
+  legs: 4
+  heading: 0.0
+  speed: 0.5
+  blend_time: 16.0
+metrics:
+  ss_window: [60.0, 420.0]
+controllers:
+  - type: una_nn
+    name: una_nn
+    l: 1.0
+    k: 0.3
+    v_max: 0.3
+    u_min: 0.2
+    T_s: 30.0
+    K_c: [10.0, 1.0]
+    K_d: [0.3, 0.1]
+    K_e: 0.5
+    Gamma: 5.0
+    Gamma_bias: 5.0
+  - type: una_nn
+    name: una_nn_no_learning
+    l: 1.0
+    k: 0.3
+    v_max: 0.3
+    u_min: 0.2
+    T_s: 30.0
+    K_c: [10.0, 1.0]
+    K_d: [0.3, 0.1]
+    K_e: 0.5
+    learning: false
+  - type: los_pid
+    name: los_pid
+    kp_u: 20.0
+    ki_u: 4.0
+    kp_r: 5.0
+    ki_r: 1.0
