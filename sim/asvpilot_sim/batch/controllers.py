@@ -16,7 +16,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from asvpilot.control.base import Controller, Saturation
+from asvpilot.control.base import Controller, Limits, Saturation
 from asvpilot.control.factory import ControllerConfig, build_controller
 from asvpilot.control.xp import NUMPY, Namespace, NumpyNamespace, ScalarNamespace
 from asvpilot_sim.batch.plant import Arr, column
@@ -113,10 +113,21 @@ def take_rows(obj: Any, idx: Arr) -> Any:
     return obj
 
 
-def _build(cfgs: Sequence[ControllerConfig], tau_min: Arr, tau_max: Arr) -> list[Controller]:
+def _build(
+    cfgs: Sequence[ControllerConfig],
+    tau_min: Arr,
+    tau_max: Arr,
+    limits: Sequence[Limits | None] | None = None,
+) -> list[Controller]:
+    """Each vessel's scalar controller: with its box, or with ``limits[i]`` where given (a
+    kernel such as ``asvpilot.hulls.TwinLimits``)."""
     cache: dict[tuple[int, tuple[float, ...], tuple[float, ...]], Controller] = {}
     out = []
-    for c, lo, hi in zip(cfgs, tau_min.tolist(), tau_max.tolist(), strict=True):
+    lims = limits if limits is not None else [None] * len(cfgs)
+    for c, lo, hi, lim in zip(cfgs, tau_min.tolist(), tau_max.tolist(), lims, strict=True):
+        if lim is not None:
+            out.append(build_controller(c, lim))
+            continue
         key = (id(c), tuple(lo), tuple(hi))
         ctl = cache.get(key)
         if ctl is None:
@@ -139,10 +150,12 @@ class BatchController:
         tau_max: Arr,
         *,
         xp: NumpyNamespace = NUMPY,
+        limits: Sequence[Limits | None] | None = None,
     ) -> None:
         if len({type(c) for c in cfgs}) != 1:
             raise ValueError("controllers sharing a name need the same type")
-        self.ctl: Any = stack(_build(cfgs, tau_min, tau_max), repr(cfgs[0].name), xp)
+        built = _build(cfgs, tau_min, tau_max, limits)
+        self.ctl: Any = stack(built, repr(cfgs[0].name), xp)
         self._step: Callable[..., Any] = self.ctl.step
 
     def keep(self, idx: Arr) -> None:

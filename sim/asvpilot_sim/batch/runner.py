@@ -107,10 +107,19 @@ def _limits(cfgs: Sequence[ScenarioConfig]) -> tuple[Arr, Arr]:
     )
 
 
-def _build_one(ctls: Sequence[ControllerConfig], lo: Arr, hi: Arr) -> BatchController:
+def _build_one(
+    ctls: Sequence[ControllerConfig], lo: Arr, hi: Arr, lims: Sequence[Any] | None = None
+) -> BatchController:
     for c in ctls:
         check_controller(c)  # raises UnsupportedOptionError for an unknown kind
-    return BatchController(ctls, lo, hi)
+    return BatchController(ctls, lo, hi, limits=lims)
+
+
+def _hull_limits(cfgs: Sequence[ScenarioConfig]) -> list[Any] | None:
+    """Per vessel the twin thrusters' limits kernel (issue 19), None for a box; None for all
+    boxes."""
+    out = [c.actuators.twin.limits() if c.actuators.type == "twin" else None for c in cfgs]
+    return out if any(x is not None for x in out) else None
 
 
 def _take_ref(ref: RefArrays, idx: Arr) -> RefArrays:
@@ -124,14 +133,19 @@ class _Controllers:
     group covering the whole batch runs without any gather/scatter.
     """
 
-    def __init__(self, ctls: Sequence[ControllerConfig], lo: Arr, hi: Arr) -> None:
+    def __init__(
+        self, ctls: Sequence[ControllerConfig], lo: Arr, hi: Arr, lims: Sequence[Any] | None = None
+    ) -> None:
         by_name: dict[str, list[int]] = {}
         for i, c in enumerate(ctls):
             by_name.setdefault(c.name, []).append(i)
         self.groups: list[tuple[Any, Arr]] = []
         for idx_list in by_name.values():
             idx = np.array(idx_list, dtype=np.int64)
-            self.groups.append((_build_one([ctls[i] for i in idx_list], lo[idx], hi[idx]), idx))
+            sub = None if lims is None else [lims[i] for i in idx_list]
+            self.groups.append(
+                (_build_one([ctls[i] for i in idx_list], lo[idx], hi[idx], sub), idx)
+            )
         self.n = len(ctls)
 
     def step(
@@ -219,7 +233,7 @@ def run_batch(
         eta0=np.array([s.initial.eta for s in scenarios], dtype=float),
         nu0=np.array([s.initial.nu for s in scenarios], dtype=float),
     )
-    ctl = _Controllers(controllers, lo, hi)
+    ctl = _Controllers(controllers, lo, hi, _hull_limits(scenarios))
     refs = _References(scenarios)
     dt = 1.0 / rate
     steps = round(duration * rate)

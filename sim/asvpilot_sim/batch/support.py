@@ -14,6 +14,7 @@ import dataclasses
 from typing import Any
 
 from asvpilot.control.factory import NNConfig, PIDConfig, SMCConfig
+from asvpilot.control.underactuated_factory import LOSPIDConfig, UnderactuatedNNConfig
 from asvpilot.model import ModelConfig
 from asvpilot_sim.actuators import ActuatorsConfig
 from asvpilot_sim.disturbance import (
@@ -64,13 +65,14 @@ _SCENARIO: _Allowed = {
     "actuators": None,  # checked field by field below: only the ideal box is implemented
 }
 _MODEL: _Allowed = {
-    "parameters": frozenset({"skjetne2004", "tee_ge2006", "fbs2003_linear"}),
+    "parameters": frozenset({"skjetne2004", "tee_ge2006", "fbs2003_linear", "otter"}),
     "mass_scale": None,
     "damping_scale": None,
     "overrides": None,
 }
 _NESTED: dict[type, _Allowed] = {
-    ActuatorsConfig: {"type": frozenset({"ideal"}), **{f: None for f in _ACTUATOR_DETAILS}},
+    # twin: ideal thrust only (twin.tau_n_s 0, checked in check_scenario): TwinLimits is a kernel
+    ActuatorsConfig: {"type": frozenset({"ideal", "twin"}), **{f: None for f in _ACTUATOR_DETAILS}},
     ModelConfig: _MODEL,
     ActuatorLimitsConfig: {"tau_max": None, "tau_min": None},
     InitialConfig: {"eta": None, "nu": None},
@@ -127,6 +129,11 @@ def _check(obj: Any, allowed: _Allowed, where: str) -> None:
 def check_scenario(cfg: ScenarioConfig) -> None:
     """Raise :class:`UnsupportedOptionError` for any scenario option a batch does not implement."""
     _check(cfg, _SCENARIO, "scenario")
+    if cfg.actuators.type == "twin" and cfg.actuators.twin.tau_n_s != 0.0:
+        raise UnsupportedOptionError(
+            f"scenario.actuators.twin.tau_n_s = {cfg.actuators.twin.tau_n_s!r}: not supported by "
+            "the batch simulator (twin thrusters without shaft lag only: tau_n_s 0)"
+        )
     for i, d in enumerate(cfg.disturbance):
         sub = _NESTED.get(type(d))
         if sub is None:
@@ -144,7 +151,7 @@ def check_controller(cfg: Any) -> None:
     vessel's controller with the scalar factory and steps the same code on arrays
     (:mod:`asvpilot_sim.batch.controllers`), so only an unknown controller kind is refused.
     """
-    if not isinstance(cfg, NNConfig | PIDConfig | SMCConfig):
+    if not isinstance(cfg, NNConfig | PIDConfig | SMCConfig | UnderactuatedNNConfig | LOSPIDConfig):
         raise UnsupportedOptionError(
             f"controller type {type(cfg).__name__} is not supported by the batch simulator"
         )
