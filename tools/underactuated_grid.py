@@ -35,8 +35,6 @@ def _scaled(c: Any, names: tuple[str, ...], f: np.ndarray) -> Any:
     for name, k in zip(names, f, strict=True):
         v = getattr(c, name)
         kw[name] = tuple(float(x) * k for x in v) if isinstance(v, tuple) else float(v) * k
-    if isinstance(c, LOSPIDConfig) and kw.get("k_i", 0.0) == 0.0:
-        kw["k_i"] = 0.05 * float(f[-1])  # the ILOS integrator: searched from 0.05
     return replace(c, **kw)
 
 

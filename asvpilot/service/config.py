@@ -7,10 +7,10 @@ from pathlib import Path
 from typing import Any, Literal
 
 from asvpilot.allocation import AllocationConfig, Cybership2ThrustersConfig
-from asvpilot.control.underactuated_factory import controller_axes
-from asvpilot.hulls import FULL, check_axes, parse_axes
 from asvpilot.config import _Ctx, load_dataclass, load_yaml_file, param
 from asvpilot.control.factory import ControllerConfig, NNConfig
+from asvpilot.control.underactuated_factory import controller_axes
+from asvpilot.hulls import FULL, check_axes, parse_axes
 from asvpilot.link.setpoint import ActuatorSlots, RcChannels
 from asvpilot.link.url import LinkUrlError, parse_link_url
 from asvpilot.trajectory import CircleConfig, TrajectoryConfig

@@ -44,6 +44,7 @@ controllers:
     learning: false
   - type: los_pid
     name: los_pid
+    k_i: 0.5
     kp_u: 20.0
     ki_u: 4.0
     kp_r: 5.0

@@ -49,6 +49,7 @@ controllers:
     w0_model: {parameters: skjetne2004}
   - type: los_pid
     name: los_pid
+    k_i: 0.5
     kp_u: 20.0
     ki_u: 4.0
     kp_r: 5.0

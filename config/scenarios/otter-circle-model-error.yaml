@@ -29,3 +29,4 @@ controllers:
     learning: false
   - type: los_pid
     name: los_pid
+    k_i: 0.5

@@ -22,3 +22,4 @@ controllers:
     name: una_nn
   - type: los_pid
     name: los_pid
+    k_i: 0.5

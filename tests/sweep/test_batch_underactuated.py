@@ -8,8 +8,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from asvpilot_sim.batch import UnsupportedOptionError, run_batch
 from asvpilot.runlog import COLUMNS
+from asvpilot_sim.batch import UnsupportedOptionError, run_batch
 from asvpilot_sim.scenario import ScenarioConfig, load_scenario, run_controller
 
 from ..conftest import SCENARIOS
