@@ -34,6 +34,7 @@ def _scaled(c: Any, names: tuple[str, ...], f: np.ndarray) -> Any:
     kw: dict[str, Any] = {}
     for name, k in zip(names, f, strict=True):
         v = getattr(c, name)
+        k = float(k)
         kw[name] = tuple(float(x) * k for x in v) if isinstance(v, tuple) else float(v) * k
     return replace(c, **kw)
 

@@ -49,7 +49,29 @@ def main(argv: list[str] | None = None) -> int:
         _plot(args.out / f"{cfg.name}.png", cfg.name, sample_path(
             build_trajectory(cfg.trajectory), cfg.duration), tracks)  # fmt: skip
     (args.out / "report.json").write_text(json.dumps(report, indent=2) + "\n")
+    print(markdown(report))
     return 0
+
+
+def markdown(report: dict[str, Any]) -> str:
+    """The report as a Markdown table (docs/underactuated.md)."""
+    rows = [
+        "| scenario | controller | cross-track RMS [m] | max [m] | legs RMS [m] | effort | "
+        "limits held |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for scen, figs in report.items():
+        for name, f in figs.items():
+            if f["diverged"]:
+                rows.append(f"| {scen} | {name} | diverged: {f['reason']} | | | | |")
+                continue
+            legs = f.get("legs_cross_track_rms")
+            rows.append(
+                f"| {scen} | {name} | {f['cross_track_rms']:.4f} | {f['cross_track_max']:.3f} | "
+                f"{'' if legs is None else format(legs, '.4f')} | {f['effort_rms']:.3f} | "
+                f"{'yes' if f.get('within_limits') else 'no'} |"
+            )
+    return "\n".join(rows)
 
 
 def _plot(out: Path, title: str, path: np.ndarray, tracks: dict[str, np.ndarray]) -> None:

@@ -16,12 +16,27 @@ trajectory:
   a_n: 20.0
   a_e: 10.0
   omega: 0.02
+# gains: tools/underactuated_grid.py on otter-circle-current (150 s), 12 candidates each
 controllers:
   - type: una_nn
     name: una_nn
+    k: 1.59
+    K_c: [27.9, 13.95]
+    K_e: 10.8
+    Gamma: 44.7
+    Gamma_bias: 59.5
   - type: una_nn
     name: una_nn_no_learning
+    k: 1.59
+    K_c: [27.9, 13.95]
+    K_e: 10.8
     learning: false
   - type: los_pid
     name: los_pid
-    k_i: 0.5
+    delta: 4.49
+    k_i: 1.16
+    k_psi: 1.84
+    kp_u: 254.0
+    ki_u: 10.9
+    kp_r: 22.7
+    ki_r: 14.7
