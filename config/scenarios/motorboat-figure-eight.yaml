@@ -18,29 +18,31 @@ trajectory:
   a_n: 20.0
   a_e: 10.0
   omega: 0.02
+# gains: tools/underactuated_grid.py on motorboat-circle-current (150 s), 12 candidates each
+# (the LOS + PID preset was the best of its 12)
 controllers:
   - type: una_nn
     name: una_nn
     l: 1.0
-    k: 0.3
+    k: 0.314
     v_max: 0.3
     u_min: 0.2
     T_s: 30.0
-    K_c: [10.0, 1.0]
+    K_c: [3.45, 0.345]
     K_d: [0.3, 0.1]
-    K_e: 0.5
-    Gamma: 5.0
-    Gamma_bias: 5.0
+    K_e: 0.704
+    Gamma: 10.8
+    Gamma_bias: 6.84
   - type: una_nn
     name: una_nn_no_learning
     l: 1.0
-    k: 0.3
+    k: 0.314
     v_max: 0.3
     u_min: 0.2
     T_s: 30.0
-    K_c: [10.0, 1.0]
+    K_c: [3.45, 0.345]
     K_d: [0.3, 0.1]
-    K_e: 0.5
+    K_e: 0.704
     learning: false
   - type: los_pid
     name: los_pid
