@@ -18,7 +18,8 @@ SCEN = Path(__file__).resolve().parents[1] / "config" / "scenarios"
 
 @pytest.mark.slow
 def test_otter_circle_in_current_meets_the_issue() -> None:
-    res = path_run(load_scenario(SCEN / "otter-circle-current.yaml"))
+    cfg = load_scenario(SCEN / "otter-circle-current.yaml")
+    res = path_run(cfg, tuple(c for c in cfg.controllers if c.name in ("una_nn", "los_pid")))
     nn, los = res["una_nn"], res["los_pid"]
     assert not nn["diverged"] and not los["diverged"]
     assert nn["cross_track_rms"] <= 0.10
@@ -42,4 +43,28 @@ def test_otter_learning_beats_no_learning_with_30_percent_model_error() -> None:
     res = path_run(cfg, tuple(c for c in cfg.controllers if c.name.startswith("una_nn")))
     on, off = res["una_nn"], res["una_nn_no_learning"]
     assert not on["diverged"] and not off["diverged"]
+    assert on["cross_track_rms"] * 2.0 <= off["cross_track_rms"]
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(
+    strict=True,
+    reason="on the motorboat LOS + PID wins (docs/underactuated.md): the issue's 2x is not met",
+)
+def test_motorboat_nn_twice_better_than_los_pid() -> None:
+    cfg = load_scenario(SCEN / "motorboat-circle-current.yaml")
+    res = path_run(cfg, tuple(c for c in cfg.controllers if c.name in ("una_nn", "los_pid")))
+    nn, los = res["una_nn"], res["los_pid"]
+    assert not nn["diverged"] and nn["within_limits"]
+    assert nn["cross_track_rms"] * 2.0 <= los["cross_track_rms"]
+    assert nn["effort_rms"] <= 1.2 * los["effort_rms"]
+
+
+@pytest.mark.slow
+def test_motorboat_learning_beats_no_learning_with_30_percent_model_error() -> None:
+    cfg = load_scenario(SCEN / "motorboat-circle-model-error.yaml")
+    assert cfg.plant.mass_scale == 1.3 and cfg.plant.damping_scale == 1.3
+    res = path_run(cfg, tuple(c for c in cfg.controllers if c.name.startswith("una_nn")))
+    on, off = res["una_nn"], res["una_nn_no_learning"]
+    assert not on["diverged"] and on["within_limits"]
     assert on["cross_track_rms"] * 2.0 <= off["cross_track_rms"]
