@@ -90,7 +90,7 @@ def _plot(out: Path, title: str, path: np.ndarray, tracks: dict[str, np.ndarray]
     ax.set_ylabel("north [m]")
     ax.set_aspect("equal")
     ax.set_title(title)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper right")
     fig.tight_layout()
     fig.savefig(out, dpi=100)
     plt.close(fig)

@@ -156,3 +156,25 @@ def test_service_refuses_a_fully_actuated_controller_on_a_skid_steer_boat(tmp_pa
     ok = tmp_path / "ok.yaml"
     ok.write_text("control:\n  axes: [surge, yaw]\n  controller: {type: una_nn}\n")
     assert load_service_config(ok).control.axes == ("surge", "yaw")
+
+
+def test_los_pid_steers_towards_the_path_and_pushes_ahead() -> None:
+    """Left of a northbound path (y < y_d) at the path's heading: turn to starboard (N > 0);
+    behind the reference point: more surge than at zero error."""
+    from asvpilot.control.los import LOSPIDController
+    from asvpilot.trajectory import Reference
+
+    ref = Reference(0.0, 0.0, 0.0, 0.5, 0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0)
+    gains = dict(delta=3.0, k_i=0.0, k_s=0.3, k_psi=1.0, r_max=0.5, ff_u=0.0, kp_u=100.0,
+                 ki_u=0.0, ff_r=0.0, kp_r=50.0, ki_r=0.0, kd_r=0.0)  # fmt: skip
+    ctl = LOSPIDController(**gains)  # type: ignore[arg-type]
+    left = ctl.step((0.0, -1.0, 0.0), (0.5, 0.0, 0.0), ref, 0.02)
+    assert left.tau[2] > 0.0 and left.tau[1] == 0.0
+    ctl.reset()
+    right = ctl.step((0.0, 1.0, 0.0), (0.5, 0.0, 0.0), ref, 0.02)
+    assert right.tau[2] == pytest.approx(-left.tau[2])
+    ctl.reset()
+    on = ctl.step((0.0, 0.0, 0.0), (0.5, 0.0, 0.0), ref, 0.02)
+    ctl.reset()
+    behind = ctl.step((-2.0, 0.0, 0.0), (0.5, 0.0, 0.0), ref, 0.02)
+    assert on.tau == pytest.approx((0.0, 0.0, 0.0)) and behind.tau[0] > 0.0
