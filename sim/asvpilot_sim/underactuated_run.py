@@ -2,7 +2,8 @@
 
 :func:`path_run` runs every controller of a scenario with the offline runner and returns, per
 controller: cross-track RMS / max of the CG over the steady-state window (all of it, and the
-straight legs only: rows where the reference turns at less than 1e-6 rad/s), the effort
+straight legs of a lawnmower or waypoint path: rows where the reference turns at less than
+1e-6 rad/s), the effort
 (RMS of the applied force and moment as fractions of the hull's full scale), the peak thrust
 of each propeller or the peak rudder angle and shaft speed against their limits, and whether
 the run diverged.
@@ -50,7 +51,7 @@ def run_figures(cfg: ScenarioConfig, log: RunLog) -> dict[str, Any]:
     fs = full_scale(cfg)
     out.update(path_figures(t, xy, tau, path, w, fs))
     straight = np.array([abs(traj.reference(float(tt)).r_d) < 1e-6 for tt in t])
-    if straight.any() and not straight.all():
+    if cfg.trajectory.type in ("lawnmower", "waypoints") and straight.any():
         legs = path_figures(t, xy, tau, path, w, fs, select=straight)
         out["legs_cross_track_rms"] = legs["cross_track_rms"]
         out["legs_cross_track_max"] = legs["cross_track_max"]
