@@ -245,7 +245,7 @@ def main(argv: list[str] | None = None) -> int:
         dashboard = console.is_terminal and not args.no_dashboard
         return asyncio.run(_run(cfg, dashboard))
     except (ConfigError, SigningKeyError, LinkUrlError) as exc:
-        err.print(f"[red]error:[/red] {escape(str(exc))}", highlight=False)
+        err.print(f"[red]error:[/red] {escape(str(exc))}", highlight=False, soft_wrap=True)
         return EXIT_USAGE
 
 

@@ -178,3 +178,24 @@ def test_los_pid_steers_towards_the_path_and_pushes_ahead() -> None:
     ctl.reset()
     behind = ctl.step((-2.0, 0.0, 0.0), (0.5, 0.0, 0.0), ref, 0.02)
     assert on.tau == pytest.approx((0.0, 0.0, 0.0)) and behind.tau[0] > 0.0
+
+
+def test_service_cli_refusal_is_one_line_exit_2(tmp_path: Path) -> None:
+    import os
+    import subprocess
+    import sys
+
+    cfg = tmp_path / "svc.yaml"
+    cfg.write_text("control:\n  axes: [surge, yaw]\n")
+    proc = subprocess.run(
+        [sys.executable, "-m", "asvpilot.cli", "--config", str(cfg)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**os.environ, "COLUMNS": "60"},
+    )
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert "'nn' (type nn) is a fully actuated controller" in lines[0]
+    assert "(surge, yaw: underactuated)" in lines[0]
