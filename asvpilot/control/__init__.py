@@ -9,6 +9,9 @@ One module per concept:
 - :mod:`~asvpilot.control.nn`          the composed controller (21)
 - :mod:`~asvpilot.control.pid`         PID baseline (39)
 - :mod:`~asvpilot.control.smc`         sliding-mode baseline (40)
+- :mod:`~asvpilot.control.underactuated`  hand-position NN controller for surge + yaw hulls
+- :mod:`~asvpilot.control.los`         LOS + PID baseline for those hulls (ArduPilot-like)
+- :mod:`~asvpilot.control.underactuated_factory`  their configs, the axes they need
 - :mod:`~asvpilot.control.base`        step report, saturation, the controller protocol
 - :mod:`~asvpilot.control.factory`     controller configs and construction from them
 """

@@ -38,6 +38,11 @@ reference that stops, P is held at the target and the hull trails it like an anc
 weathervaning into the current with whatever heading that gives (heading error reported, not
 controlled).
 
+Two options of ours for hulls that need them (docs/underactuated.md): ``u_min`` floors u_c
+(forward speed; a rudder steers only with thrust) and ``T_s > 0`` cancels a low-pass of v
+instead of v (the loop r -> v -> r_c has gain x_p / l, x_p the pivot point's distance ahead
+of the CG, and must stay below 1 where the loop acts: the motorboat needs it).
+
 **Dynamic layer** (same structure as (21)): ``e_u = u_c - u``, ``e_r = r_c - r``,
 
     X = K_u e_u + Y_u W_u + K_d tanh(e_u / eps) - K_e (R^T e)_x
