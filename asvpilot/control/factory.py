@@ -15,6 +15,11 @@ from asvpilot.control.nn import NNController
 from asvpilot.control.pid import PIDController, pole_placement_gains
 from asvpilot.control.robust import RobustTerm
 from asvpilot.control.smc import SMCController
+from asvpilot.control.underactuated_factory import (
+    LOSPIDConfig,
+    UnderactuatedNNConfig,
+    build_underactuated,
+)
 from asvpilot.model import ModelConfig, build_params
 
 Vec3 = tuple[float, float, float]
@@ -331,7 +336,9 @@ class SMCConfig:
     )
 
 
-ControllerConfig = NNConfig | NNAsSpecifiedConfig | PIDConfig | SMCConfig
+ControllerConfig = (
+    NNConfig | NNAsSpecifiedConfig | PIDConfig | SMCConfig | UnderactuatedNNConfig | LOSPIDConfig
+)
 
 
 def resolve_controller(cfg: ControllerConfig) -> list[tuple[str, Any, str]]:
@@ -436,6 +443,8 @@ def physical_box(
 
 def build_controller(cfg: ControllerConfig, saturation: Limits | None = None) -> Controller:
     """Instantiate the controller a config describes."""
+    if isinstance(cfg, UnderactuatedNNConfig | LOSPIDConfig):
+        return build_underactuated(cfg, saturation)
     if isinstance(cfg, NNConfig):
         proj = cfg.projection
         gamma: Any = cfg.Gamma
