@@ -128,6 +128,8 @@ _EXTENSION_KEYS = frozenset(
         "box",
         "box_bound",
         "normalised",
+        "discrete_limit",
+        "inertia_min",
     }
 )
 #: The as-specified values of the keys whose defaults changed with issue 13.
@@ -138,6 +140,7 @@ AS_SPECIFIED: dict[str, Any] = {
     "box": "none",
     "K_d": (0.5, 0.5, 0.5),
     "eps": 0.05,
+    "discrete_limit": 0.0,
 }
 
 
@@ -198,6 +201,22 @@ class NNConfig:
     )
     eps: float = param(
         0.01, gt=0.0, doc="boundary layer of the tanh robust term", unit="m/s, rad/s"
+    )
+    discrete_limit: float = param(
+        0.5,
+        ge=0.0,
+        lt=2.0,
+        doc="rho of the discrete stability limit: the tanh robust term's in-layer slope "
+        "K_d / eps is capped per step so that (K_c + 1 + K_d / eps) dt / m + k dt <= rho per "
+        "axis, with m = inertia_min (docs/deviations.md item 23); 0 = no cap",
+    )
+    inertia_min: Vec3 = param(
+        (25.8, 33.8, 2.76),
+        parse=_positive3,
+        type_doc=V3 + ", each > 0",
+        doc="a lower bound of the vessel's inertia m11, m22, m33 (with added mass), used only "
+        "by the discrete limit (default: Cybership II, the lightest vessel shipped)",
+        unit="kg, kg, kg m^2",
     )
     anti_windup: Literal["freeze", "auxiliary", "off"] = param(
         "freeze",
@@ -402,7 +421,15 @@ def build_controller(cfg: ControllerConfig, saturation: Limits | None = None) ->
                 cfg.k, nu_max=cfg.nu_max, nu_c_dot=cfg.nu_c_dot, shaping=cfg.command_shaping
             ),
             network=net,
-            robust=RobustTerm(mode=cfg.robust, k_d=cfg.K_d, eps=cfg.eps),
+            robust=RobustTerm(
+                mode=cfg.robust,
+                k_d=cfg.K_d,
+                eps=cfg.eps,
+                inertia=cfg.inertia_min if cfg.discrete_limit > 0 else None,
+                rho=cfg.discrete_limit or 0.5,
+                k=cfg.k,
+                K_c=cfg.K_c,
+            ),
             K_c=cfg.K_c,
             saturation=saturation,
             anti_windup=cfg.anti_windup,

@@ -172,7 +172,7 @@ class NNController:
         net = self.network
         w = net.w
         t_nn = regressor_dot(nu, nu_c, nu_c_dot, w[:9])
-        g = self.robust.gamma(e_c, e)
+        g = self.robust.gamma(e_c, e, dt)
         kc = self.K_c
         if self.n_extra:
             f1, f2, f3 = extra_features_xp(
