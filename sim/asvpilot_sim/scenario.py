@@ -24,6 +24,12 @@ from asvpilot.allocation import Allocation, ThrusterAllocation
 from asvpilot.config import _Ctx, load_dataclass, load_yaml_file, param
 from asvpilot.control.base import Saturation
 from asvpilot.control.factory import ControllerConfig, build_controller
+from asvpilot.estimation import (
+    EstimatingController,
+    EstimatorConfig,
+    behind_estimator,
+    build_estimator,
+)
 from asvpilot.model import ModelConfig, build_params
 from asvpilot.runlog import COLUMNS, run_row, summary_metrics
 from asvpilot.trajectory import TrajectoryConfig, build_trajectory
@@ -35,6 +41,7 @@ from asvpilot_sim.disturbance import (
     build_disturbance,
 )
 from asvpilot_sim.plant import Cybership2, DivergenceError
+from asvpilot_sim.sensors import SensorModel, SensorsConfig, is_imperfect, noise_levels
 from asvpilot_sim.sitl.config import SitlConfig
 
 Vec3 = tuple[float, float, float]
@@ -151,6 +158,12 @@ class ScenarioConfig:
     initial: InitialConfig = param(default_factory=InitialConfig, doc="initial state")
     trajectory: TrajectoryConfig = param(doc="reference trajectory")
     controllers: tuple[ControllerConfig, ...] = param(doc="controllers to run, one run each")
+    sensors: SensorsConfig | None = param(
+        None, doc="sensor model between plant and controllers (null: the true state)"
+    )
+    estimator: EstimatorConfig = param(
+        default_factory=EstimatorConfig, doc="state estimator in front of every controller"
+    )
     sanity: SanityConfig = param(default_factory=SanityConfig, doc="divergence detection")
     metrics: MetricsConfig = param(default_factory=MetricsConfig, doc="summary figures")
     sitl: SitlConfig = param(
@@ -172,6 +185,15 @@ class ScenarioConfig:
     @property
     def saturation(self) -> Saturation:
         return self.actuator_limits.saturation() if self.actuator_limits else Saturation()
+
+    @property
+    def estimating(self) -> bool:
+        """Whether the controllers run behind the estimator (``estimator.type``, ``auto``:
+        when the sensors are imperfect)."""
+        kind = self.estimator.type
+        return kind == "kalman" or (
+            kind == "auto" and is_imperfect(self.sensors, self.control_rate_hz)
+        )
 
 
 def load_scenario(path: str | Path) -> ScenarioConfig:
@@ -246,6 +268,8 @@ def run_controller(
     the service computes against the lockstep SITL.
     """
     sat = cfg.saturation
+    if cfg.estimating:
+        ctl_cfg = behind_estimator(ctl_cfg, cfg.estimator)
     limits = controller_limits(cfg.actuators, sat)  # as the service, with its allocation
     # with an allocation the plant takes the commands the controller's limits computed (one
     # allocation per tick, as the service sends them), else tau
@@ -253,6 +277,11 @@ def run_controller(
     ctl = build_controller(ctl_cfg, limits or sat)
     traj = build_trajectory(cfg.trajectory)
     dt = 1.0 / cfg.control_rate_hz
+    if measure is None and cfg.sensors is not None:
+        measure = SensorModel(cfg.sensors, dt).measure
+    if cfg.estimating:
+        levels = noise_levels(cfg.sensors) if cfg.sensors is not None else {}
+        ctl = EstimatingController(ctl, build_estimator(cfg.estimator, **levels))
     steps = round(cfg.duration * cfg.control_rate_hz)
     rows: list[tuple[float, ...]] = []
     append = rows.append

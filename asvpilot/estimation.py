@@ -1,0 +1,409 @@
+"""State estimation between the measurements and the controller: a Kalman filter on the 3-DOF
+model driven by the applied tau.
+
+Every controller of the project takes the pose and body velocities it is given as the truth.
+With real sensors (GNSS, compass, Doppler / GNSS velocity, gyro: noisy, biased, late, at their
+own rates, sometimes missing) the control laws turn the noise into thruster reversals
+(issue 18: realistic-circle with RTK-grade noise, tau TV 225 N/s against 0.03 noise-free). The
+:class:`StateEstimator` gives them an estimate instead:
+
+* **Model.** Per earth axis ``q in (x, y, psi)`` the state ``(q, q_dot)``; the prediction over a
+  period dt uses the acceleration of the nominal model (7) with the force applied in the
+  previous period, ``nu_dot = M^-1 (tau - C(nu) nu - D(nu) nu)`` rotated to the earth frame
+  (``eta_ddot = J(psi) (nu_dot + r S nu)``, S the 90-degree rotation in the plane), and a white
+  acceleration noise of spectral density ``sigma_a^2`` per axis covers what the nominal model
+  gets wrong (mismatch, disturbances, the unmodelled dynamics of another hull).
+* **Measurements.** Position (x, y), heading psi, body velocity (u, v) rotated with the
+  estimated heading into (x_dot, y_dot), yaw rate r; each updates its axis with a scalar
+  Kalman step (sequential updates, 2x2 covariance per axis), the heading innovation wrapped to
+  (-pi, pi]. A stream updates only on a fresh sample: the filter sees a held value (a slower
+  stream, a dropout) as "no new sample" when it is bit-identical to the last one it used, so
+  the same code serves a run at the control rate, a 10 Hz GNSS and a lossy link.
+* **Gating.** A position innovation beyond ``gate`` standard deviations (of its predicted
+  covariance) is rejected (a GNSS jump); after ``gate_reset`` rejections in a row the filter
+  accepts again (the jump was real: re-converge rather than coast forever).
+* **Output.** ``eta_hat`` and ``nu_hat = J(psi_hat)^T (x_dot, y_dot), r_hat``.
+
+Bandwidth: the steady-state gain of a (q, q_dot) filter with position noise ``sigma_p`` at the
+period dt and acceleration density ``sigma_a^2`` has the natural frequency
+``omega_n ~ sqrt(sigma_a / sigma_p)`` (position-only case); :func:`bandwidth` computes it from
+the filter itself (the -3 dB frequency of the position estimate's response to the measurement).
+A filter passes a measurement's bias through unchanged (nothing else observes it), and its
+latency is the group delay ``~ 1.4 / omega_n`` of that response on top of the sensors'.
+
+Written once over the array namespace ``xp`` (:mod:`asvpilot.control.xp`): floats for the
+service and the offline runner, (N,) arrays for the sweeps. The wrapper
+:class:`EstimatingController` runs the estimator before any controller.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any, Literal
+
+from asvpilot.config import param
+from asvpilot.control.base import Controller, StepReport
+from asvpilot.control.factory import ControllerConfig, NNConfig
+from asvpilot.control.xp import SCALAR, Namespace
+from asvpilot.model import ModelConfig, VesselParams, build_params
+from asvpilot.trajectory import Reference
+
+Vec3 = tuple[float, float, float]
+
+__all__ = [
+    "EstimatingController",
+    "EstimatorConfig",
+    "behind_estimator",
+    "StateEstimator",
+    "bandwidth",
+    "build_estimator",
+]
+
+
+@dataclass(frozen=True, kw_only=True)
+class EstimatorConfig:
+    """The state estimator in front of the controllers (``asvpilot.estimation``)."""
+
+    type: Literal["auto", "none", "kalman"] = param(
+        "auto",
+        doc="kalman: the 3-DOF Kalman filter; none: controllers see the measurements; auto: "
+        "kalman when the scenario's sensors are noisy or slower than the control rate, else none",
+    )
+    model: ModelConfig = param(
+        default_factory=ModelConfig, doc="the nominal model the prediction uses"
+    )
+    sigma_a: Vec3 = param(
+        (0.002, 0.002, 0.001),
+        doc="acceleration noise density of the prediction per earth axis (model error)",
+        unit="m/s^2, m/s^2, rad/s^2 (per sqrt(Hz))",
+    )
+    sigma_b: Vec3 = param(
+        (0.002, 0.002, 0.002),
+        doc="random-walk density of the unmodelled-acceleration state per earth axis",
+        unit="m/s^3, m/s^3, rad/s^3 (per sqrt(Hz))",
+    )
+    b0: float = param(
+        0.01, gt=0.0, doc="initial variance of the unmodelled-acceleration state"
+    )
+    sigma_position: float | None = param(
+        None, gt=0.0, doc="position noise (null: from the sensors, else 0.02)", unit="m"
+    )
+    sigma_heading: float | None = param(
+        None, gt=0.0, doc="heading noise (null: from the sensors, else 0.01)", unit="rad"
+    )
+    sigma_velocity: float | None = param(
+        None, gt=0.0, doc="body velocity noise (null: from the sensors, else 0.02)", unit="m/s"
+    )
+    sigma_yaw_rate: float | None = param(
+        None, gt=0.0, doc="yaw-rate noise (null: from the sensors, else 0.005)", unit="rad/s"
+    )
+    nn_eps: float = param(
+        0.15,
+        gt=0.0,
+        doc="the smallest boundary layer of an NN controller's tanh robust term behind the "
+        "estimator (its in-layer slope K_d / eps turns estimate noise into force steps)",
+        unit="m/s, rad/s",
+    )
+    gate: float = param(5.0, gt=0.0, doc="position innovation gate, in standard deviations")
+    gate_reset: int = param(
+        20, ge=1, doc="rejected position samples in a row after which the filter accepts again"
+    )
+
+
+class StateEstimator:
+    """The Kalman filter of the module docstring (a kernel over ``xp``).
+
+    Parameters
+    ----------
+    model : VesselParams
+        Nominal model of the prediction.
+    sigma_a : 3 floats
+        Acceleration noise density per earth axis (x, y, psi).
+    r_pos, r_psi, r_vel, r_rate : float
+        Measurement variances of position, heading, velocity, yaw rate.
+    gate, gate_reset :
+        Position gating (module docstring).
+    """
+
+    __slots__ = (
+        "P",
+        "b0",
+        "gate2",
+        "gate_reset",
+        "last",
+        "model",
+        "n_rejected",
+        "q",
+        "qb",
+        "r_pos",
+        "r_psi",
+        "r_rate",
+        "r_vel",
+        "started",
+        "xhat",
+        "xp",
+    )
+
+    def __init__(
+        self,
+        *,
+        model: VesselParams,
+        sigma_a: Vec3,
+        sigma_b: Vec3 = (0.01, 0.01, 0.01),
+        b0: float = 0.01,
+        r_pos: float,
+        r_psi: float,
+        r_vel: float,
+        r_rate: float,
+        gate: float = 5.0,
+        gate_reset: int = 20,
+        xp: Namespace = SCALAR,
+    ) -> None:
+        if min(r_pos, r_psi, r_vel, r_rate) <= 0.0 or min(sigma_a) <= 0.0:
+            raise ValueError("the estimator's noise levels must be > 0")
+        self.model = model
+        self.q = tuple(s * s for s in sigma_a)
+        self.qb = tuple(s * s for s in sigma_b)
+        self.b0 = b0
+        self.r_pos, self.r_psi, self.r_vel, self.r_rate = r_pos, r_psi, r_vel, r_rate
+        self.gate2 = gate * gate
+        self.gate_reset = gate_reset
+        self.xp: Namespace = xp
+        self.started = False
+        self.n_rejected: Any = 0.0
+        # per axis [q, q_dot, b]; its covariance's upper triangle (00, 01, 02, 11, 12, 22)
+        self.xhat: list[Any] = [0.0] * 9
+        self.P: list[Any] = [[0.0] * 6 for _ in range(3)]
+        # the last measurement used per stream: x, y, psi, u, v, r
+        self.last: list[Any] = [math.nan] * 6
+
+    def reset(self) -> None:
+        self.started = False
+        self.n_rejected = 0.0
+        self.xhat = [0.0] * 9
+        self.P = [[0.0] * 6 for _ in range(3)]
+        self.last = [math.nan] * 6
+
+    def _start(self, eta: Any, nu: Any) -> None:
+        xp = self.xp
+        c, s = xp.cos(eta[2]), xp.sin(eta[2])
+        vx, vy = c * nu[0] - s * nu[1], s * nu[0] + c * nu[1]
+        self.xhat = [eta[0], vx, 0.0, eta[1], vy, 0.0, eta[2], nu[2], 0.0]
+        rp, rv, b0 = self.r_pos, self.r_vel, self.b0
+        self.P = [
+            [rp, 0.0, 0.0, rv, 0.0, b0],
+            [rp, 0.0, 0.0, rv, 0.0, b0],
+            [self.r_psi, 0.0, 0.0, self.r_rate, 0.0, b0],
+        ]
+        self.last = [eta[0], eta[1], eta[2], nu[0], nu[1], nu[2]]
+        self.started = True
+
+    def step(self, eta: Any, nu: Any, tau: Any, dt: float) -> tuple[Any, Any]:
+        """Predict over ``dt`` with the force ``tau`` applied since the last step, then update
+        with the fresh streams of (eta, nu); return (eta_hat, nu_hat) (kernel)."""
+        if not self.started:
+            self._start(eta, nu)
+            return self.output()
+        xp = self.xp
+        where = xp.where
+        x = self.xhat
+        P = self.P
+        # prediction: acceleration of the nominal model at the estimate
+        psi = x[6]
+        c, s = xp.cos(psi), xp.sin(psi)
+        u = c * x[1] + s * x[4]
+        v = -s * x[1] + c * x[4]
+        r = x[7]
+        du, dv, dr = self.model.acceleration((u, v, r), (tau[0], tau[1], tau[2]))
+        # eta_ddot = J(psi) (nu_dot + r S nu), S nu = (-v, u)
+        ax = c * (du - r * v) - s * (dv + r * u)
+        ay = s * (du - r * v) + c * (dv + r * u)
+        acc = (ax, ay, dr)
+        h2 = 0.5 * dt * dt
+        xn: list[Any] = []
+        Pn: list[Any] = []
+        for i in range(3):
+            q, qd, bi = x[3 * i], x[3 * i + 1], x[3 * i + 2]
+            ai = acc[i] + bi
+            xn += [q + dt * qd + h2 * ai, qd + dt * ai, bi]
+            Pn.append(_predict_cov(P[i], dt, self.q[i], self.qb[i]))
+        xn[6] = xp.wrap_pi(xn[6])
+        # fresh streams: a value different from the last one used
+        last = self.last
+        z = (eta[0], eta[1], eta[2], nu[0], nu[1], nu[2])
+        fresh = [z[k] != last[k] for k in range(6)]
+        self.last = [where(fresh[k], z[k], last[k]) for k in range(6)]
+        # position (with gating), heading
+        inn_x = z[0] - xn[0]
+        inn_y = z[1] - xn[3]
+        d2 = inn_x * inn_x / (Pn[0][0] + self.r_pos) + inn_y * inn_y / (Pn[1][0] + self.r_pos)
+        pos_fresh = xp.any3(fresh[0], fresh[1], False)
+        reject = where(
+            pos_fresh, where(d2 > 2.0 * self.gate2, self.n_rejected < self.gate_reset, False), False
+        )
+        self.n_rejected = where(
+            reject, self.n_rejected + 1.0, where(pos_fresh, 0.0, self.n_rejected)
+        )
+        use_pos = where(reject, False, pos_fresh)
+        self._update(xn, Pn, 0, 0, inn_x, self.r_pos, use_pos)
+        self._update(xn, Pn, 1, 0, inn_y, self.r_pos, use_pos)
+        self._update(xn, Pn, 2, 0, xp.wrap_pi(z[2] - xn[6]), self.r_psi, fresh[2])
+        xn[6] = xp.wrap_pi(xn[6])
+        # body velocity rotated with the (updated) heading estimate, yaw rate
+        c, s = xp.cos(xn[6]), xp.sin(xn[6])
+        vx = c * z[3] - s * z[4]
+        vy = s * z[3] + c * z[4]
+        vel_fresh = xp.any3(fresh[3], fresh[4], False)
+        self._update(xn, Pn, 0, 1, vx - xn[1], self.r_vel, vel_fresh)
+        self._update(xn, Pn, 1, 1, vy - xn[4], self.r_vel, vel_fresh)
+        self._update(xn, Pn, 2, 1, z[5] - xn[7], self.r_rate, fresh[5])
+        self.xhat = xn
+        self.P = Pn
+        return self.output()
+
+    def _update(
+        self, x: list[Any], P: list[Any], i: int, j: int, inn: Any, rvar: float, use: Any
+    ) -> None:
+        """Scalar Kalman update of axis ``i`` with a measurement of its state ``j`` (0: q,
+        1: q_dot), where ``use`` holds (in place)."""
+        where = self.xp.where
+        Pi = P[i]
+        col = (Pi[0], Pi[1], Pi[2]) if j == 0 else (Pi[1], Pi[3], Pi[4])  # P[:, j]
+        s = col[j] + rvar
+        k = (col[0] / s, col[1] / s, col[2] / s)
+        for n in range(3):
+            x[3 * i + n] = where(use, x[3 * i + n] + k[n] * inn, x[3 * i + n])
+        # P - k col^T, symmetric: entries (0,0) (0,1) (0,2) (1,1) (1,2) (2,2)
+        new = (
+            Pi[0] - k[0] * col[0],
+            Pi[1] - k[0] * col[1],
+            Pi[2] - k[0] * col[2],
+            Pi[3] - k[1] * col[1],
+            Pi[4] - k[1] * col[2],
+            Pi[5] - k[2] * col[2],
+        )
+        P[i] = [where(use, new[m], Pi[m]) for m in range(6)]
+
+    def output(self) -> tuple[Any, Any]:
+        """(eta_hat, nu_hat) of the current estimate."""
+        xp = self.xp
+        x = self.xhat
+        c, s = xp.cos(x[6]), xp.sin(x[6])
+        return (x[0], x[3], x[6]), (c * x[1] + s * x[4], -s * x[1] + c * x[4], x[7])
+
+
+def _predict_cov(p: list[Any], dt: float, qa: float, qb: float) -> list[Any]:
+    """``F P F^T + Q`` of one axis, ``F = [[1, dt, dt^2/2], [0, 1, dt], [0, 0, 1]]``, Q the
+    white acceleration (density qa) on (q, q_dot) and the random walk (qb) on b; P and the
+    result as their upper triangles (00, 01, 02, 11, 12, 22)."""
+    p00, p01, p02, p11, p12, p22 = p
+    h = 0.5 * dt * dt
+    # rows of F P
+    a0 = (p00 + dt * p01 + h * p02, p01 + dt * p11 + h * p12, p02 + dt * p12 + h * p22)
+    a1 = (p01 + dt * p02, p11 + dt * p12, p12 + dt * p22)
+    a2 = (p02, p12, p22)
+    return [
+        a0[0] + dt * a0[1] + h * a0[2] + qa * dt * dt * dt / 3.0,
+        a0[1] + dt * a0[2] + qa * h,
+        a0[2],
+        a1[1] + dt * a1[2] + qa * dt,
+        a1[2],
+        a2[2] + qb * dt,
+    ]
+
+
+class EstimatingController:
+    """A controller behind a :class:`StateEstimator`: the estimator sees every measurement
+    and the force applied since the previous step, the controller sees the estimate."""
+
+    __slots__ = ("estimator", "inner", "name", "tau")
+
+    def __init__(self, inner: Controller, estimator: StateEstimator) -> None:
+        self.inner = inner
+        self.estimator = estimator
+        self.name = inner.name
+        self.tau: list[Any] = [0.0, 0.0, 0.0]
+
+    def reset(self) -> None:
+        self.inner.reset()
+        self.estimator.reset()
+        self.tau = [0.0, 0.0, 0.0]
+
+    def set_learning(self, enabled: bool) -> None:
+        self.inner.set_learning(enabled)
+
+    def step(self, eta: Any, nu: Any, ref: Reference, dt: float) -> StepReport:
+        eta_hat, nu_hat = self.estimator.step(eta, nu, self.tau, dt)
+        rep = self.inner.step(eta_hat, nu_hat, ref, dt)
+        self.tau = list(rep.tau)
+        return rep
+
+
+def behind_estimator(ctl: ControllerConfig, cfg: EstimatorConfig) -> ControllerConfig:
+    """The configuration a controller runs with behind the estimator: an NN controller's
+    boundary layer widened to at least ``cfg.nn_eps`` (every other key as given)."""
+    if isinstance(ctl, NNConfig) and ctl.robust == "tanh" and ctl.eps < cfg.nn_eps:
+        return dataclasses.replace(ctl, eps=cfg.nn_eps)
+    return ctl
+
+
+def build_estimator(
+    cfg: EstimatorConfig,
+    *,
+    sigma_position: float = 0.02,
+    sigma_heading: float = 0.01,
+    sigma_velocity: float = 0.02,
+    sigma_yaw_rate: float = 0.005,
+) -> StateEstimator:
+    """The estimator ``cfg`` describes; the keyword noise levels fill the ones it leaves null
+    (the scenario passes its sensors' values)."""
+
+    def pick(v: float | None, d: float) -> float:
+        return d if v is None else v
+
+    return StateEstimator(
+        model=build_params(cfg.model),
+        sigma_a=cfg.sigma_a,
+        sigma_b=cfg.sigma_b,
+        b0=cfg.b0,
+        r_pos=pick(cfg.sigma_position, sigma_position) ** 2,
+        r_psi=pick(cfg.sigma_heading, sigma_heading) ** 2,
+        r_vel=pick(cfg.sigma_velocity, sigma_velocity) ** 2,
+        r_rate=pick(cfg.sigma_yaw_rate, sigma_yaw_rate) ** 2,
+        gate=cfg.gate,
+        gate_reset=cfg.gate_reset,
+    )
+
+
+def bandwidth(est: StateEstimator, dt: float, axis: int = 0, n: int = 4000) -> float:
+    """-3 dB frequency [rad/s] of the steady-state position estimate's response to the
+    position measurement on ``axis`` (0: x, 2: psi), every stream fresh at every step.
+
+    Runs the filter's covariance recursion to steady state and evaluates the closed loop
+    ``x+ = (I - K H) F x + K z`` in the frequency domain (no plant input).
+    """
+    import numpy as np
+
+    q = est.q[axis if axis < 2 else 2]
+    rp = est.r_psi if axis == 2 else est.r_pos
+    rv = est.r_rate if axis == 2 else est.r_vel
+    F = np.array([[1.0, dt], [0.0, 1.0]])
+    Q = q * np.array([[dt**3 / 3.0, dt**2 / 2.0], [dt**2 / 2.0, dt]])
+    H = np.eye(2)
+    R = np.diag([rp, rv])
+    P = np.eye(2)
+    for _ in range(n):
+        Pp = F @ P @ F.T + Q
+        K = Pp @ H.T @ np.linalg.inv(H @ Pp @ H.T + R)
+        P = (np.eye(2) - K @ H) @ Pp
+    A = (np.eye(2) - K @ H) @ F
+    B = K[:, 0]
+    lo, hi = 1e-4, math.pi / dt
+    for _ in range(80):  # bisection on |G(e^{jw dt})| = 1/sqrt(2)
+        w = math.sqrt(lo * hi)
+        zz = np.exp(1j * w * dt)
+        g = abs((np.linalg.solve(zz * np.eye(2) - A, B) * zz)[0])
+        lo, hi = (w, hi) if g > 1.0 / math.sqrt(2.0) else (lo, w)
+    return math.sqrt(lo * hi)
