@@ -55,9 +55,9 @@ Vec3 = tuple[float, float, float]
 __all__ = [
     "EstimatingController",
     "EstimatorConfig",
-    "behind_estimator",
     "StateEstimator",
     "bandwidth",
+    "behind_estimator",
     "build_estimator",
 ]
 
@@ -84,9 +84,7 @@ class EstimatorConfig:
         doc="random-walk density of the unmodelled-acceleration state per earth axis",
         unit="m/s^3, m/s^3, rad/s^3 (per sqrt(Hz))",
     )
-    b0: float = param(
-        0.01, gt=0.0, doc="initial variance of the unmodelled-acceleration state"
-    )
+    b0: float = param(0.01, gt=0.0, doc="initial variance of the unmodelled-acceleration state")
     sigma_position: float | None = param(
         None, gt=0.0, doc="position noise (null: from the sensors, else 0.02)", unit="m"
     )
@@ -243,10 +241,18 @@ class StateEstimator:
         reject = where(
             pos_fresh, where(d2 > 2.0 * self.gate2, self.n_rejected < self.gate_reset, False), False
         )
+        # accepted after gate_reset rejections: the jump was real, forget the old position
+        boost = where(
+            pos_fresh,
+            where(d2 > 2.0 * self.gate2, self.n_rejected >= self.gate_reset, False),
+            False,
+        )
         self.n_rejected = where(
             reject, self.n_rejected + 1.0, where(pos_fresh, 0.0, self.n_rejected)
         )
         use_pos = where(reject, False, pos_fresh)
+        Pn[0][0] = where(boost, Pn[0][0] + inn_x * inn_x, Pn[0][0])
+        Pn[1][0] = where(boost, Pn[1][0] + inn_y * inn_y, Pn[1][0])
         self._update(xn, Pn, 0, 0, inn_x, self.r_pos, use_pos)
         self._update(xn, Pn, 1, 0, inn_y, self.r_pos, use_pos)
         self._update(xn, Pn, 2, 0, xp.wrap_pi(z[2] - xn[6]), self.r_psi, fresh[2])

@@ -113,8 +113,7 @@ class RobustTerm:
             if not rho > 0 or any(not m > 0 for m in inertia):
                 raise ValueError("the discrete limit needs rho > 0 and inertia > 0 per axis")
             self._cap = tuple(
-                (rho * inertia[i], inertia[i] * k[i] + K_c[i] + 1.0, _inv(k_d[i]))
-                for i in range(3)
+                (rho * inertia[i], inertia[i] * k[i] + K_c[i] + 1.0, _inv(k_d[i])) for i in range(3)
             )
 
     def slopes(self, dt: float) -> tuple[Any, Any, Any]:

@@ -59,9 +59,7 @@ class StreamConfig:
     rate_hz: float | None = param(
         None, gt=0.0, doc="output rate (null: every control step)", unit="Hz"
     )
-    latency: float = param(
-        0.0, ge=0.0, doc="delay, rounded to whole control periods", unit="s"
-    )
+    latency: float = param(0.0, ge=0.0, doc="delay, rounded to whole control periods", unit="s")
     dropout: float = param(0.0, ge=0.0, lt=1.0, doc="probability that a sample is lost")
 
 
@@ -84,9 +82,7 @@ class SensorsConfig:
     seed: int = param(0, doc="seed of every random number of the sensors")
     position: StreamConfig = param(default_factory=StreamConfig, doc="north, east [m]")
     heading: StreamConfig = param(default_factory=StreamConfig, doc="yaw [rad]")
-    velocity: StreamConfig = param(
-        default_factory=StreamConfig, doc="north, east velocity [m/s]"
-    )
+    velocity: StreamConfig = param(default_factory=StreamConfig, doc="north, east velocity [m/s]")
     yaw_rate: StreamConfig = param(default_factory=StreamConfig, doc="yaw rate [rad/s]")
     jumps: JumpConfig = param(default_factory=JumpConfig, doc="GNSS position jumps")
     lag: float = param(0.0, ge=0.0, doc="first-order lag of every stream (EKF-like)", unit="s")
@@ -123,9 +119,10 @@ class _Stream:
         if self.held is not None and t + 1e-9 < self.next_t:
             return False
         self.next_t = (self.next_t + self.period) if self.held is not None else self.period
-        if self.held is not None and self.cfg.dropout > 0 and self.rng.random() < self.cfg.dropout:
-            return False
-        return True
+        lost = (
+            self.held is not None and self.cfg.dropout > 0 and self.rng.random() < self.cfg.dropout
+        )
+        return not lost
 
     def sample(self, truth: np.ndarray) -> np.ndarray:
         noise = self.rng.normal(0.0, self.cfg.sigma, self.n) if self.cfg.sigma > 0 else 0.0

@@ -1,0 +1,252 @@
+"""The state estimator (asvpilot/estimation.py) and the sensor model (asvpilot_sim/sensors.py)."""
+
+from __future__ import annotations
+
+import math
+import random
+
+import numpy as np
+import pytest
+
+from asvpilot.config import load_dataclass
+from asvpilot.control.factory import NNConfig, build_controller
+from asvpilot.control.robust import RobustTerm
+from asvpilot.control.xp import NUMPY
+from asvpilot.estimation import (
+    EstimatorConfig,
+    StateEstimator,
+    bandwidth,
+    behind_estimator,
+    build_estimator,
+)
+from asvpilot.frames import wrap_pi
+from asvpilot.model import ModelConfig, build_params
+from asvpilot_sim.sensors import JumpConfig, SensorModel, SensorsConfig, StreamConfig, is_imperfect
+
+PARAMS = build_params(ModelConfig())
+
+
+def _truth(
+    n: int, dt: float
+) -> list[tuple[tuple[float, float, float], tuple[float, ...], tuple[float, ...]]]:
+    """(eta, nu, tau) of the nominal model under a smooth force, integrated finely."""
+    eta = [0.0, 0.0, 0.3]
+    nu = [0.2, 0.0, 0.0]
+    out = []
+    for k in range(n):
+        t = k * dt
+        tau = (4.0 + math.sin(0.3 * t), 0.5 * math.cos(0.2 * t), 0.2 * math.sin(0.5 * t))
+        out.append(((eta[0], eta[1], wrap_pi(eta[2])), (nu[0], nu[1], nu[2]), tau))
+        h = dt / 20
+        for _ in range(20):
+            a = PARAMS.acceleration((nu[0], nu[1], nu[2]), tau)
+            c, s = math.cos(eta[2]), math.sin(eta[2])
+            eta = [
+                eta[0] + h * (c * nu[0] - s * nu[1]),
+                eta[1] + h * (s * nu[0] + c * nu[1]),
+                eta[2] + h * nu[2],
+            ]
+            nu = [nu[i] + h * a[i] for i in range(3)]
+    return out
+
+
+def _est(**kw: float) -> StateEstimator:
+    return build_estimator(EstimatorConfig(type="kalman"), **kw)
+
+
+def test_estimate_follows_exact_measurements() -> None:
+    """With exact measurements and the exact model the estimate stays within the small
+    discretisation error of the truth (no lag, no bias)."""
+    dt = 0.05
+    est = _est()
+    for eta, nu, tau in _truth(600, dt):
+        e_hat, n_hat = est.step(eta, nu, tau, dt)
+    assert np.allclose(e_hat, eta, atol=1e-3)
+    assert np.allclose(n_hat, nu, atol=2e-3)
+
+
+def _noisy_run(est: StateEstimator) -> tuple[np.ndarray, np.ndarray]:
+    dt = 0.02
+    rng = random.Random(3)
+    errs, raw = [], []
+    for k, (eta, nu, tau) in enumerate(_truth(5000, dt)):
+        z_eta = (
+            eta[0] + rng.gauss(0, 0.02),
+            eta[1] + rng.gauss(0, 0.02),
+            eta[2] + rng.gauss(0, 0.01),
+        )
+        z_nu = (nu[0] + rng.gauss(0, 0.02), nu[1] + rng.gauss(0, 0.02), nu[2] + rng.gauss(0, 0.005))
+        # the estimator is told 0.5 N less than the plant got: an unmodelled force
+        e_hat, n_hat = est.step(z_eta, z_nu, (tau[0] - 0.5, tau[1], tau[2]), dt)
+        if k > 2500:
+            errs.append([e_hat[0] - eta[0], n_hat[0] - nu[0]])
+            raw.append([z_eta[0] - eta[0], z_nu[0] - nu[0]])
+    return np.array(errs), np.array(raw)
+
+
+def test_estimate_filters_noise_and_learns_an_unmodelled_force() -> None:
+    """Noisy position/velocity, and 0.5 N of surge the model does not know: the estimate is
+    several times closer to the truth than the measurements, and the unmodelled-acceleration
+    state removes most of the velocity bias a filter without it has."""
+    noise = {"sigma_position": 0.02, "sigma_velocity": 0.02, "sigma_heading": 0.01,
+             "sigma_yaw_rate": 0.005}  # fmt: skip
+    errs, raw = _noisy_run(_est(**noise))
+    rms = np.sqrt(np.mean(errs**2, axis=0))
+    assert np.all(rms < np.sqrt(np.mean(raw**2, axis=0)) / 3.0), rms
+    frozen = EstimatorConfig(type="kalman", sigma_b=(1e-9, 1e-9, 1e-9), b0=1e-12)
+    errs0, _ = _noisy_run(build_estimator(frozen, **noise))
+    assert abs(errs[:, 1].mean()) < 0.3 * abs(errs0[:, 1].mean())
+
+
+def test_a_held_sample_is_not_used_twice_and_a_jump_is_gated() -> None:
+    dt = 0.1
+    data = _truth(300, dt)
+    est = _est()
+    for eta, nu, tau in data[:200]:
+        est.step(eta, nu, tau, dt)
+    p_before = est.P[0][0]
+    # the same measurement again: no update, so the position variance grows by the prediction
+    eta, nu, tau = data[199]
+    est.step(eta, nu, tau, dt)
+    assert est.P[0][0] > p_before
+    # a 3 m jump on the next fresh sample is rejected ...
+    eta, nu, tau = data[200]
+    e_hat, _ = est.step((eta[0] + 3.0, eta[1], eta[2]), nu, tau, dt)
+    assert abs(e_hat[0] - eta[0]) < 0.05
+    # ... and after gate_reset rejections in a row the filter accepts it
+    for eta, nu, tau in data[201:260]:
+        e_hat, _ = est.step((eta[0] + 3.0, eta[1], eta[2]), nu, tau, dt)
+    assert abs(e_hat[0] - (eta[0] + 3.0)) < 0.2
+
+
+def test_numpy_binding_equals_the_scalar_one() -> None:
+    """The estimator is one kernel: bound to (N,) arrays it computes each vessel as the scalar
+    estimator does."""
+    dt = 0.05
+    data = _truth(200, dt)
+    scalars = [_est() for _ in range(3)]
+    batch = _est()
+    batch.xp = NUMPY
+    offs = np.array([0.0, 0.5, -1.0])
+    rng = random.Random(5)
+    for eta, nu, tau in data:
+        noise = [rng.gauss(0, 0.01) for _ in range(3)]
+        outs = [
+            s.step((eta[0] + o + n, eta[1], eta[2]), nu, tau, dt)
+            for s, o, n in zip(scalars, offs, noise, strict=True)
+        ]
+        b = batch.step(
+            (eta[0] + offs + np.array(noise), np.full(3, eta[1]), np.full(3, eta[2])),
+            tuple(np.full(3, x) for x in nu),
+            tuple(np.full(3, x) for x in tau),
+            dt,
+        )
+        for i in range(3):
+            assert b[0][0][i] == pytest.approx(outs[i][0][0], abs=1e-12)
+            assert b[1][0][i] == pytest.approx(outs[i][1][0], abs=1e-12)
+
+
+def test_bandwidth_grows_as_the_position_gets_better() -> None:
+    """The position measurement's -3 dB frequency: the more precise it is, the longer the
+    filter follows it before integrating the velocity instead."""
+    bw = [bandwidth(_est(sigma_position=s), 0.01) for s in (0.2, 0.02, 0.002)]
+    assert 0.0 < bw[0] < bw[1] < bw[2]
+
+
+def test_behind_the_estimator_the_nn_boundary_layer_is_widened() -> None:
+    nn = load_dataclass(NNConfig, {"type": "nn", "k": [3, 3, 0.3]}, source="t")
+    cfg = EstimatorConfig(nn_eps=0.2)
+    assert behind_estimator(nn, cfg).eps == 0.2
+    wide = load_dataclass(NNConfig, {"type": "nn", "eps": 0.5, "profile": "default"}, source="t")
+    assert behind_estimator(wide, cfg).eps == 0.5
+
+
+# ------------------------------------------------------------------ the discrete limit
+
+
+def test_robust_slope_is_capped_by_the_discrete_limit() -> None:
+    """(K_c + 1 + K_d / eps) dt / m + k dt <= rho, by hand for one axis."""
+    rt = RobustTerm(
+        mode="tanh",
+        k_d=(1.5, 1.5, 1.5),
+        eps=0.01,
+        inertia=(25.8, 33.8, 2.76),
+        rho=0.5,
+        k=(3.0, 3.0, 0.3),
+        K_c=(8.0, 8.0, 8.0),
+    )
+    s = rt.slopes(0.1)
+    want_yaw = (0.5 * 2.76 / 0.1 - 2.76 * 0.3 - 9.0) / 1.5
+    assert s[2] == pytest.approx(want_yaw, rel=1e-12)
+    assert (8.0 + 1.0 + 1.5 * s[2]) * 0.1 / 2.76 + 0.3 * 0.1 == pytest.approx(0.5, rel=1e-12)
+    # where the rate allows it, the configured eps: 1 / 0.01
+    assert rt.slopes(0.001)[0] == 100.0
+    # a period too long for the feedback gain alone: no in-layer slope at all
+    assert rt.slopes(10.0) == (0.0, 0.0, 0.0)
+
+
+def test_discrete_limit_zero_keeps_the_configured_layer() -> None:
+    on = build_controller(load_dataclass(NNConfig, {"type": "nn"}, source="t"))
+    off = build_controller(
+        load_dataclass(NNConfig, {"type": "nn", "discrete_limit": 0}, source="t")
+    )
+    assert on.robust.slopes(0.1)[2] < 100.0  # type: ignore[attr-defined]
+    assert off.robust.slopes(0.1) == (100.0, 100.0, 100.0)  # type: ignore[attr-defined]
+
+
+# ------------------------------------------------------------------ sensors
+
+
+def _sensors(**kw: object) -> SensorsConfig:
+    return SensorsConfig(**kw)  # type: ignore[arg-type]
+
+
+def test_sensor_model_is_deterministic_and_noisy_as_configured() -> None:
+    cfg = _sensors(seed=4, position=StreamConfig(sigma=0.02), heading=StreamConfig(sigma=0.01))
+    a, b = SensorModel(cfg, 0.01), SensorModel(cfg, 0.01)
+    xs = []
+    for _ in range(4000):
+        ea, na = a.measure((1.0, 2.0, 0.5), (0.3, 0.0, 0.0))
+        eb, nb = b.measure((1.0, 2.0, 0.5), (0.3, 0.0, 0.0))
+        assert ea == eb and na == nb
+        xs.append(ea[0] - 1.0)
+    assert np.std(xs) == pytest.approx(0.02, rel=0.1)
+    # velocity stream noise-free: body velocity rebuilt with the noisy heading
+    assert na[0] != 0.3
+
+
+def test_sensor_rates_latency_and_dropouts() -> None:
+    dt = 0.01
+    cfg = _sensors(
+        position=StreamConfig(rate_hz=10.0),
+        heading=StreamConfig(latency=0.05),
+        yaw_rate=StreamConfig(dropout=0.5),
+    )
+    m = SensorModel(cfg, dt)
+    seen = []
+    for k in range(100):
+        eta = (k * 0.01, 0.0, k * 0.001)
+        nu = (0.0, 0.0, float(k))
+        seen.append(m.measure(eta, nu))
+    xs = [s[0][0] for s in seen]
+    assert len(set(xs)) == 10  # 10 Hz out of 100 Hz: held for 10 steps
+    assert xs[15] == pytest.approx(0.10)
+    assert seen[40][0][2] == pytest.approx(0.035)  # heading 5 steps late
+    rs = [s[1][2] for s in seen]
+    held = sum(1 for i in range(1, 100) if rs[i] == rs[i - 1])
+    assert 30 < held < 70  # about half the yaw-rate samples lost
+
+
+def test_gnss_jumps_move_the_position_by_their_size() -> None:
+    cfg = _sensors(seed=1, jumps=JumpConfig(rate_per_s=0.5, size=2.0, duration=1.0))
+    m = SensorModel(cfg, 0.1)
+    offs = [math.hypot(*m.measure((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))[0][:2]) for _ in range(400)]
+    assert any(o == pytest.approx(2.0) for o in offs)
+    assert any(o == 0.0 for o in offs)
+
+
+def test_imperfect_sensors_turn_the_estimator_on() -> None:
+    assert not is_imperfect(None, 100.0)
+    assert not is_imperfect(_sensors(), 100.0)
+    assert is_imperfect(_sensors(position=StreamConfig(rate_hz=10.0)), 100.0)
+    assert is_imperfect(_sensors(velocity=StreamConfig(sigma=0.01)), 100.0)
