@@ -31,8 +31,9 @@ from asvpilot.estimation import (
     build_estimator,
 )
 from asvpilot.model import ModelConfig, build_params
+from asvpilot.refmodel import ReferenceConfig, build_reference
 from asvpilot.runlog import COLUMNS, run_row, summary_metrics
-from asvpilot.trajectory import TrajectoryConfig, build_trajectory
+from asvpilot.trajectory import Trajectory, TrajectoryConfig, build_trajectory
 from asvpilot_sim.actuators import ActuatorsConfig, build_actuators, controller_limits
 from asvpilot_sim.disturbance import (
     CurrentConfig,
@@ -158,6 +159,10 @@ class ScenarioConfig:
     initial: InitialConfig = param(default_factory=InitialConfig, doc="initial state")
     trajectory: TrajectoryConfig = param(doc="reference trajectory")
     controllers: tuple[ControllerConfig, ...] = param(doc="controllers to run, one run each")
+    reference: ReferenceConfig = param(
+        default_factory=ReferenceConfig,
+        doc="the reference the controllers track: the trajectory, or a feasible one",
+    )
     sensors: SensorsConfig | None = param(
         None, doc="sensor model between plant and controllers (null: the true state)"
     )
@@ -275,8 +280,8 @@ def run_controller(
     # allocation per tick, as the service sends them), else tau
     plant = build_plant(cfg, actuator_input="tau" if limits is None else "channels")
     ctl = build_controller(ctl_cfg, limits or sat)
-    traj = build_trajectory(cfg.trajectory)
     dt = 1.0 / cfg.control_rate_hz
+    traj = scenario_reference(cfg)
     if measure is None and cfg.sensors is not None:
         measure = SensorModel(cfg.sensors, dt).measure
     if cfg.estimating:
@@ -320,6 +325,21 @@ def run_controller(
         log.extra["tau_delivered"] = np.array(delivered, dtype=float).reshape(-1, 3)
         log.extra["actuators"] = plant.actuators
     return log
+
+
+def scenario_reference(cfg: ScenarioConfig) -> Trajectory:
+    """The reference every controller of ``cfg`` tracks (``reference:``, asvpilot.refmodel)."""
+    sat = cfg.saturation
+    speed = float(getattr(cfg.trajectory, "speed", 0.0) or 0.0)
+    return build_reference(
+        cfg.reference,
+        build_trajectory(cfg.trajectory),
+        tau_min=sat.tau_min,
+        tau_max=sat.tau_max,
+        speed=speed,
+        duration=cfg.duration,
+        dt=1.0 / cfg.control_rate_hz,
+    )
 
 
 def allocated(actuation: Any) -> Sequence[float]:
