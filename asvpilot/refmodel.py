@@ -31,11 +31,13 @@ from dataclasses import dataclass
 from typing import Literal
 
 from asvpilot.config import param
+from asvpilot.frames import wrap_pi
 from asvpilot.model import ModelConfig, VesselParams, build_params
 from asvpilot.trajectory import Reference, Trajectory, reference_from_curve
 
-#: Below this speed the model is at rest (its heading is held) [m/s].
-_REST = 1e-4
+#: Below this speed the model counts as at rest: its heading is held (a slow overshoot
+#: while it stops must not turn the reference around) [m/s].
+_REST = 0.01
 
 __all__ = [
     "ReferenceConfig",
@@ -210,8 +212,13 @@ class ReferenceModel:
             self.jerks.append((jx, jy))
             st = _propagate(self.states[i], jx, jy, h)
             self.states.append(st)
-            moving = math.hypot(st[2], st[3]) > _REST
-            self.psi_hold.append(math.atan2(st[3], st[2]) if moving else self.psi_hold[i])
+            if math.hypot(st[2], st[3]) > _REST:
+                psi = math.atan2(st[3], st[2])
+                if math.cos(psi - self.exact.reference((i + 1) * h).psi_d) < 0.0:
+                    psi = wrap_pi(psi + math.pi)  # backing up (see reference)
+                self.psi_hold.append(psi)
+            else:
+                self.psi_hold.append(self.psi_hold[i])
 
     def reference(self, t: float) -> Reference:
         """The model's reference at ``t`` >= 0 (exact between internal steps)."""
@@ -221,7 +228,14 @@ class ReferenceModel:
         x, y, vx, vy, ax, ay = _propagate(self.states[k], jx, jy, t - k * self.h)
         if math.hypot(vx, vy) <= _REST:  # at rest: hold the heading, ask for no rotation
             return Reference(x, y, self.psi_hold[k], vx, vy, 0.0, 0.0, 0.0, 0.0, ax, ay)
-        return reference_from_curve(x, y, vx, vy, ax, ay, jx, jy, self.psi_hold[k])
+        ref = reference_from_curve(x, y, vx, vy, ax, ay, jx, jy, self.psi_hold[k])
+        if math.cos(ref.psi_d - self.exact.reference(t).psi_d) < 0.0:
+            # the model overshot (it brakes less hard than the trajectory): back up along the
+            # path rather than turn around; the reversed heading turns at the same rate
+            return ref._replace(
+                psi_d=wrap_pi(ref.psi_d + math.pi), u_d=-ref.u_d, u_d_dot=-ref.u_d_dot
+            )
+        return ref
 
 
 def _propagate(

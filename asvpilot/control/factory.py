@@ -203,7 +203,7 @@ class NNConfig:
         0.01, gt=0.0, doc="boundary layer of the tanh robust term", unit="m/s, rad/s"
     )
     discrete_limit: float = param(
-        0.5,
+        1.0,
         ge=0.0,
         lt=2.0,
         doc="rho of the discrete stability limit: the tanh robust term's in-layer slope "
@@ -426,7 +426,7 @@ def build_controller(cfg: ControllerConfig, saturation: Limits | None = None) ->
                 k_d=cfg.K_d,
                 eps=cfg.eps,
                 inertia=cfg.inertia_min if cfg.discrete_limit > 0 else None,
-                rho=cfg.discrete_limit or 0.5,
+                rho=cfg.discrete_limit or 1.0,
                 k=cfg.k,
                 K_c=cfg.K_c,
             ),

@@ -23,8 +23,9 @@ velocity loop of axis i is ``e_{k+1} ~ (1 - rho_i) e_k`` with
 ``rho_i = (K_c,i + 1 + K_d,i / eps) dt / m_i + k_i dt``: unstable for rho_i > 2, a limit
 cycle long before (issue 18: realistic-circle at 10 Hz, +-1.8 N m in yaw). With a lower bound
 m_i of the inertia, the in-layer slope is capped per step at
-``(rho (m_i / dt) - m_i k_i - K_c,i - 1)`` (>= 0), so that rho_i <= ``rho`` (default 0.5: monotone
-without delay, stable with one period of latency); ``eps`` is then the *smallest* boundary
+``(rho (m_i / dt) - m_i k_i - K_c,i - 1)`` (>= 0), so that rho_i <= ``rho`` (default 1: the
+deadbeat boundary, beyond which the sampled loop alternates sign, the seed of the period-2
+cycle); ``eps`` is then the *smallest* boundary
 layer, reached where the rate allows it.
 """
 
@@ -90,7 +91,7 @@ class RobustTerm:
         k_d: Vec3 = (0.5, 0.5, 0.5),
         eps: float = 0.05,
         inertia: Vec3 | None = None,
-        rho: float = 0.5,
+        rho: float = 1.0,
         k: Vec3 = (0.0, 0.0, 0.0),
         K_c: Vec3 = (0.0, 0.0, 0.0),
         xp: Namespace = SCALAR,
