@@ -76,9 +76,7 @@ class ReferenceConfig:
     r_max: float | None = param(
         None, gt=0.0, doc="yaw-rate limit (null: from the model)", unit="rad/s"
     )
-    j_max: float | None = param(
-        None, gt=0.0, doc="jerk limit (null: from the model)", unit="m/s^3"
-    )
+    j_max: float | None = param(None, gt=0.0, doc="jerk limit (null: from the model)", unit="m/s^3")
     step: float = param(0.01, gt=0.0, le=0.1, doc="internal integration step", unit="s")
 
 
