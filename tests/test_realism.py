@@ -69,3 +69,15 @@ def test_default_nn_under_rtk_noise_without_the_estimator_reverses_its_thrusters
     assert not cfg.estimating
     nn, _ = _run(cfg, "nn")
     assert nn["tau_tv"][0] > 20.0 and nn["tau_tv"][1] > 20.0
+
+
+@pytest.mark.slow
+def test_lawnmower_behind_the_reference_model_closes_the_gap_to_the_smc() -> None:
+    """realistic-lawnmower, `reference: auto` (the model: its corners exceed the boat): the
+    default NN within 1.5x of the SMC (against the exact corners it was 2.25x, 0.126 m). Its
+    sway effort is not within 1.2x (docs/results.md says so): only the error is checked."""
+    cfg = load_scenario(SCENARIOS / "realistic-lawnmower.yaml")
+    nn, _ = _run(cfg, "nn_default")
+    smc, _ = _run(cfg, "smc")
+    assert nn["rms_error_norm_ss"] <= 0.02 and smc["rms_error_norm_ss"] <= 0.02
+    assert nn["rms_error_norm_ss"] <= 1.5 * smc["rms_error_norm_ss"]

@@ -14,11 +14,11 @@ from asvpilot.control.factory import ControllerConfig
 from asvpilot.metrics import TrackingMetrics, error_norm, window_mask
 from asvpilot.model import build_params
 from asvpilot.runlog import COLUMNS
-from asvpilot.trajectory import Reference, build_trajectory
+from asvpilot.trajectory import Reference
 from asvpilot_sim.batch.controllers import BatchController, BatchStep, RefArrays
 from asvpilot_sim.batch.plant import Arr, BatchPlant, wrap_pi
 from asvpilot_sim.batch.support import check_controller, check_scenario
-from asvpilot_sim.scenario import ScenarioConfig
+from asvpilot_sim.scenario import ScenarioConfig, scenario_reference
 
 __all__ = ["BatchResult", "run_batch"]
 
@@ -82,10 +82,12 @@ class _References:
         self.trajs: list[Any] = []
         group = []
         for c in cfgs:
-            key = repr(c.trajectory)
+            # the reference model (if the scenario's `reference` picks it) depends on these
+            key = repr((c.trajectory, c.reference, c.actuator_limits, c.duration,
+                        c.control_rate_hz))  # fmt: skip
             if key not in keys:
                 keys[key] = len(self.trajs)
-                self.trajs.append(build_trajectory(c.trajectory))
+                self.trajs.append(scenario_reference(c))
             group.append(keys[key])
         self.group = np.array(group, dtype=np.int64)
 

@@ -57,6 +57,7 @@ _SCENARIO: _Allowed = {
     "actuator_limits": None,
     "initial": None,
     "trajectory": None,
+    "reference": None,  # the scalar reference (model or exact) is broadcast to the batch
     "controllers": None,
     "sanity": None,
     "metrics": None,
