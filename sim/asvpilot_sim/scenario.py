@@ -25,10 +25,17 @@ from asvpilot.config import Ctx, load_dataclass, load_yaml_file, param
 from asvpilot.control.base import Saturation
 from asvpilot.control.factory import ControllerConfig, build_controller
 from asvpilot.control.underactuated_factory import controller_axes
+from asvpilot.estimation import (
+    EstimatingController,
+    EstimatorConfig,
+    behind_estimator,
+    build_estimator,
+)
 from asvpilot.hulls import FULL, UNDERACTUATED, HullAllocation, check_axes, parse_axes
 from asvpilot.model import ModelConfig, build_params
+from asvpilot.refmodel import ReferenceConfig, build_reference
 from asvpilot.runlog import COLUMNS, run_row, summary_metrics
-from asvpilot.trajectory import TrajectoryConfig, build_trajectory
+from asvpilot.trajectory import Trajectory, TrajectoryConfig, build_trajectory
 from asvpilot_sim.actuators import ActuatorsConfig, build_actuators, controller_limits
 from asvpilot_sim.disturbance import (
     CurrentConfig,
@@ -37,6 +44,7 @@ from asvpilot_sim.disturbance import (
     build_disturbance,
 )
 from asvpilot_sim.plant import Cybership2, DivergenceError
+from asvpilot_sim.sensors import SensorModel, SensorsConfig, is_imperfect, noise_levels
 from asvpilot_sim.sitl.config import SitlConfig
 
 Vec3 = tuple[float, float, float]
@@ -161,6 +169,16 @@ class ScenarioConfig:
     initial: InitialConfig = param(default_factory=InitialConfig, doc="initial state")
     trajectory: TrajectoryConfig = param(doc="reference trajectory")
     controllers: tuple[ControllerConfig, ...] = param(doc="controllers to run, one run each")
+    reference: ReferenceConfig = param(
+        default_factory=ReferenceConfig,
+        doc="the reference the controllers track: the trajectory, or a feasible one",
+    )
+    sensors: SensorsConfig | None = param(
+        None, doc="sensor model between plant and controllers (null: the true state)"
+    )
+    estimator: EstimatorConfig = param(
+        default_factory=EstimatorConfig, doc="state estimator in front of every controller"
+    )
     sanity: SanityConfig = param(default_factory=SanityConfig, doc="divergence detection")
     metrics: MetricsConfig = param(default_factory=MetricsConfig, doc="summary figures")
     sitl: SitlConfig = param(
@@ -192,6 +210,15 @@ class ScenarioConfig:
     @property
     def saturation(self) -> Saturation:
         return self.actuator_limits.saturation() if self.actuator_limits else Saturation()
+
+    @property
+    def estimating(self) -> bool:
+        """Whether the controllers run behind the estimator (``estimator.type``, ``auto``:
+        when the sensors are imperfect)."""
+        kind = self.estimator.type
+        return kind == "kalman" or (
+            kind == "auto" and is_imperfect(self.sensors, self.control_rate_hz)
+        )
 
 
 def load_scenario(path: str | Path) -> ScenarioConfig:
@@ -266,13 +293,20 @@ def run_controller(
     the service computes against the lockstep SITL.
     """
     sat = cfg.saturation
+    if cfg.estimating:
+        ctl_cfg = behind_estimator(ctl_cfg, cfg.estimator)
     limits = controller_limits(cfg.actuators, sat)  # as the service, with its allocation
     # with an allocation the plant takes the commands the controller's limits computed (one
     # allocation per tick, as the service sends them), else tau
     plant = build_plant(cfg, actuator_input="tau" if limits is None else "channels")
     ctl = build_controller(ctl_cfg, limits or sat)
-    traj = build_trajectory(cfg.trajectory)
     dt = 1.0 / cfg.control_rate_hz
+    traj = scenario_reference(cfg)
+    if measure is None and cfg.sensors is not None:
+        measure = SensorModel(cfg.sensors, dt).measure
+    if cfg.estimating:
+        levels = noise_levels(cfg.sensors) if cfg.sensors is not None else {}
+        ctl = EstimatingController(ctl, build_estimator(cfg.estimator, **levels))
     steps = round(cfg.duration * cfg.control_rate_hz)
     rows: list[tuple[float, ...]] = []
     append = rows.append
@@ -370,6 +404,21 @@ def run_controllers(
                     break
                 progress(name, t)
         return [f.result() for f in futures]
+
+
+def scenario_reference(cfg: ScenarioConfig) -> Trajectory:
+    """The reference every controller of ``cfg`` tracks (``reference:``, asvpilot.refmodel)."""
+    sat = cfg.saturation
+    speed = float(getattr(cfg.trajectory, "speed", 0.0) or 0.0)
+    return build_reference(
+        cfg.reference,
+        build_trajectory(cfg.trajectory),
+        tau_min=sat.tau_min,
+        tau_max=sat.tau_max,
+        speed=speed,
+        duration=cfg.duration,
+        dt=1.0 / cfg.control_rate_hz,
+    )
 
 
 def allocated(actuation: Any) -> Sequence[float]:
