@@ -40,6 +40,10 @@ if TYPE_CHECKING:
 
 Vec3 = tuple[float, float, float]
 Deriv = Callable[..., tuple[float, float, float, float, float, float]]
+Rhs = Callable[
+    [float, float, float, float, float, float, float, float],
+    tuple[float, float, float, float, float, float],
+]
 
 __all__ = ["Cybership2", "DivergenceError", "PlantStep"]
 
@@ -69,23 +73,11 @@ def make_derivative(
     """Build the right-hand side ``f(t, x, y, psi, u, v, r, X, Y, N)`` for the given plant.
 
     Returns ``(x_dot, y_dot, psi_dot, u_dot, v_dot, r_dot)``. Written with plain floats and
-    closure constants: for one vessel this is several times faster than small numpy arrays.
+    literal constants: for one vessel this is several times faster than small numpy arrays.
+    The position (x, y) does not enter the right-hand side; :func:`_make_rhs` is the same
+    function without it, which the RK4 loop calls.
     """
-    m11, m22, m23, m33 = p.m11, p.m22, p.m23, p.m33
-    det = m22 * m33 - m23 * m23
-    if not det > 0 or not m11 > 0:
-        raise ValueError("the mass matrix must be positive definite")
-    i22, i23, i33 = m33 / det, -m23 / det, m22 / det
-    inv11 = 1.0 / m11
-    a0, a1, a2, a3, a4 = p.d11.c0, p.d11.c_u, p.d11.c_uu, p.d11.c_v, p.d11.c_r
-    b0, b1, b2, b3, b4 = p.d22.c0, p.d22.c_u, p.d22.c_uu, p.d22.c_v, p.d22.c_r
-    g0, g1, g2, g3, g4 = p.d23.c0, p.d23.c_u, p.d23.c_uu, p.d23.c_v, p.d23.c_r
-    h0, h1, h2, h3, h4 = p.d32.c0, p.d32.c_u, p.d32.c_uu, p.d32.c_v, p.d32.c_r
-    k0, k1, k2, k3, k4 = p.d33.c0, p.d33.c_u, p.d33.c_uu, p.d33.c_v, p.d33.c_r
-    cos = math.cos
-    sin = math.sin
-    dist = disturbance
-    cur = current.at if current is not None else None
+    rhs = _make_rhs(p, disturbance, current)
 
     def f(
         t: float,
@@ -99,45 +91,96 @@ def make_derivative(
         Y: float,
         N: float,
     ) -> tuple[float, float, float, float, float, float]:
-        c = cos(psi)
-        s = sin(psi)
-        if cur is not None:
-            vn, ve, dvn, dve = cur(t)
-            vcx = c * vn + s * ve
-            vcy = -s * vn + c * ve
-            ur = u - vcx
-            vr = v - vcy
-        else:
-            ur = u
-            vr = v
-        au = abs(ur)
-        av = abs(vr)
-        ar = abs(r)
-        uu = ur * ur
-        d11 = a0 + a1 * au + a2 * uu + a3 * av + a4 * ar
-        d22 = b0 + b1 * au + b2 * uu + b3 * av + b4 * ar
-        d23 = g0 + g1 * au + g2 * uu + g3 * av + g4 * ar
-        d32 = h0 + h1 * au + h2 * uu + h3 * av + h4 * ar
-        d33 = k0 + k1 * au + k2 * uu + k3 * av + k4 * ar
-        c13 = -m22 * vr - m23 * r
-        c23 = m11 * ur
-        if dist is not None:
-            t1, t2, t3 = dist(t, u, v, r)
-            X -= t1
-            Y -= t2
-            N -= t3
-        f1 = X - c13 * r - d11 * ur
-        f2 = Y - c23 * r - d22 * vr - d23 * r
-        f3 = N + c13 * ur + c23 * vr - d32 * vr - d33 * r
-        ud = f1 * inv11
-        vd = i22 * f2 + i23 * f3
-        rd = i23 * f2 + i33 * f3
-        if cur is not None:
-            ud += r * vcy + c * dvn + s * dve
-            vd += -r * vcx - s * dvn + c * dve
-        return c * u - s * v, s * u + c * v, r, ud, vd, rd
+        return rhs(t, psi, u, v, r, X, Y, N)
 
     return f
+
+
+def _make_rhs(p: VesselParams, disturbance: ForceFn | None, current: OceanCurrent | None) -> Rhs:
+    """``rhs(t, psi, u, v, r, X, Y, N)``: :func:`make_derivative` without the unused (x, y).
+
+    The function is compiled for the given parameters: the coefficients are literals in its
+    code and damping terms whose coefficient is zero are left out (Cybership II has 13 of
+    25 non-zero), as are the current and disturbance lines when there are none. Leaving out
+    ``+ 0.0 * |v|`` does not change a finite sum, so the result is the same to the last bit
+    as evaluating every term (tests/unit/test_plant.py checks it against the matrix form).
+    """
+    m11, m22, m23, m33 = p.m11, p.m22, p.m23, p.m33
+    det = m22 * m33 - m23 * m23
+    if not det > 0 or not m11 > 0:
+        raise ValueError("the mass matrix must be positive definite")
+    consts = {
+        "m11": m11,
+        "nm22": -m22,
+        "m23": m23,
+        "i22": m33 / det,
+        "i23": -m23 / det,
+        "i33": m22 / det,
+        "inv11": 1.0 / m11,
+    }
+    terms = {"d11": p.d11, "d22": p.d22, "d23": p.d23, "d32": p.d32, "d33": p.d33}
+    for key, term in terms.items():
+        consts.update({f"{key}.{k}": getattr(term, k) for k in ("c0", "c_u", "c_uu", "c_v", "c_r")})
+    for key, val in consts.items():
+        if not math.isfinite(val):
+            raise ValueError(f"plant parameter {key} must be finite, got {val}")
+    lit = {k: repr(float(v)) for k, v in consts.items()}
+
+    def damping(key: str) -> str:
+        # c0 + c_u |u_r| + c_uu u_r^2 + c_v |v_r| + c_r |r|, left to right, zero terms left out
+        src = lit[f"{key}.c0"]
+        for coef, var in (("c_u", "au"), ("c_uu", "uu"), ("c_v", "av"), ("c_r", "ar")):
+            if consts[f"{key}.{coef}"] != 0.0:
+                src += f" + ({lit[f'{key}.{coef}']}) * {var}"
+        return src
+
+    cur = current.at if current is not None else None
+    lines = ["def rhs(t, psi, u, v, r, X, Y, N):", "    c = cos(psi)", "    s = sin(psi)"]
+    if cur is not None:
+        lines += [
+            "    vn, ve, dvn, dve = cur(t)",
+            "    vcx = c * vn + s * ve",
+            "    vcy = -s * vn + c * ve",
+            "    ur = u - vcx",
+            "    vr = v - vcy",
+        ]
+    else:
+        lines += ["    ur = u", "    vr = v"]
+    lines += [
+        "    au = abs(ur)",
+        "    av = abs(vr)",
+        "    ar = abs(r)",
+        "    uu = ur * ur",
+        *(f"    {key} = {damping(key)}" for key in terms),
+        f"    c13 = ({lit['nm22']}) * vr - ({lit['m23']}) * r",
+        f"    c23 = ({lit['m11']}) * ur",
+    ]
+    if disturbance is not None:
+        lines += ["    t1, t2, t3 = dist(t, u, v, r)", "    X -= t1", "    Y -= t2", "    N -= t3"]
+    lines += [
+        "    f1 = X - c13 * r - d11 * ur",
+        "    f2 = Y - c23 * r - d22 * vr - d23 * r",
+        "    f3 = N + c13 * ur + c23 * vr - d32 * vr - d33 * r",
+        f"    ud = f1 * ({lit['inv11']})",
+        f"    vd = ({lit['i22']}) * f2 + ({lit['i23']}) * f3",
+        f"    rd = ({lit['i23']}) * f2 + ({lit['i33']}) * f3",
+    ]
+    if cur is not None:
+        lines += [
+            "    ud += r * vcy + c * dvn + s * dve",
+            "    vd += -r * vcx - s * dvn + c * dve",
+        ]
+    lines += ["    return c * u - s * v, s * u + c * v, r, ud, vd, rd"]
+    scope: dict[str, object] = {
+        "cos": math.cos,
+        "sin": math.sin,
+        "abs": abs,
+        "cur": cur,
+        "dist": disturbance,
+    }
+    exec(compile("\n".join(lines), f"<plant rhs {p.name}>", "exec"), scope)
+    rhs: Rhs = scope["rhs"]  # type: ignore[assignment]
+    return rhs
 
 
 class Cybership2:
@@ -193,6 +236,7 @@ class Cybership2:
         self.current = current
         self.actuators = actuators
         self._f = make_derivative(params, disturbance, current)
+        self._rhs = _make_rhs(params, disturbance, current)
         self.t = 0.0
         self.x = self.y = self.psi = 0.0
         self.u = self.v = self.r = 0.0
@@ -224,15 +268,15 @@ class Cybership2:
 
     def _stiffness(self, X: float, Y: float, N: float) -> float:
         """Infinity norm of d(nu_dot)/d(nu) at the current state, by forward differences."""
-        f = self._f
-        t, x, y, p, u, v, r = self.t, self.x, self.y, self.psi, self.u, self.v, self.r
-        base = f(t, x, y, p, u, v, r, X, Y, N)
+        f = self._rhs
+        t, p, u, v, r = self.t, self.psi, self.u, self.v, self.r
+        base = f(t, p, u, v, r, X, Y, N)
         cols = []
         for i in range(3):
             nu = [u, v, r]
             dlt = 1e-6 * (1.0 + abs(nu[i]))
             nu[i] += dlt
-            fi = f(t, x, y, p, nu[0], nu[1], nu[2], X, Y, N)
+            fi = f(t, p, nu[0], nu[1], nu[2], X, Y, N)
             cols.append([(fi[3 + j] - base[3 + j]) / dlt for j in range(3)])
         return max(sum(abs(cols[i][j]) for i in range(3)) for j in range(3))
 
@@ -299,50 +343,25 @@ class Cybership2:
     def _integrate(
         self, start: tuple[float, ...], X: float, Y: float, N: float, dt: float, n: int
     ) -> tuple[float, float, float, float, float, float, float]:
-        f = self._f
+        # The stage positions (x + h/2 a1, ...) are not computed: the right-hand side does not
+        # read them, so the result is the same to the last bit without them.
+        f = self._rhs
         t0, x, y, p, u, v, r = start
         h = dt / n
         h2 = 0.5 * h
         h6 = h / 6.0
         for i in range(n):
             t = t0 + i * h
-            a1, b1, c1, d1, e1, g1 = f(t, x, y, p, u, v, r, X, Y, N)
+            a1, b1, c1, d1, e1, g1 = f(t, p, u, v, r, X, Y, N)
             th = t + h2
             a2, b2, c2, d2, e2, g2 = f(
-                th,
-                x + h2 * a1,
-                y + h2 * b1,
-                p + h2 * c1,
-                u + h2 * d1,
-                v + h2 * e1,
-                r + h2 * g1,
-                X,
-                Y,
-                N,
+                th, p + h2 * c1, u + h2 * d1, v + h2 * e1, r + h2 * g1, X, Y, N
             )
             a3, b3, c3, d3, e3, g3 = f(
-                th,
-                x + h2 * a2,
-                y + h2 * b2,
-                p + h2 * c2,
-                u + h2 * d2,
-                v + h2 * e2,
-                r + h2 * g2,
-                X,
-                Y,
-                N,
+                th, p + h2 * c2, u + h2 * d2, v + h2 * e2, r + h2 * g2, X, Y, N
             )
             a4, b4, c4, d4, e4, g4 = f(
-                t + h,
-                x + h * a3,
-                y + h * b3,
-                p + h * c3,
-                u + h * d3,
-                v + h * e3,
-                r + h * g3,
-                X,
-                Y,
-                N,
+                t + h, p + h * c3, u + h * d3, v + h * e3, r + h * g3, X, Y, N
             )
             x += h6 * (a1 + 2.0 * (a2 + a3) + a4)
             y += h6 * (b1 + 2.0 * (b2 + b3) + b4)

@@ -1,5 +1,6 @@
 """Cybership II plant: integration accuracy, physics, limits, divergence detection."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -106,13 +107,22 @@ def test_model_config_scaling_and_overrides() -> None:
     assert p.d11 == DampingTerm(1.0, 2.0)
 
 
-@pytest.mark.parametrize("name", sorted(PARAMETER_SETS))
+@pytest.mark.parametrize("name", [*sorted(PARAMETER_SETS), "every-term"])
 def test_plant_equations_are_the_models(name: str) -> None:
     """The plant's hand-expanded right-hand side equals M^-1 (tau - tau_d - C(nu) nu - D(nu) nu)
-    built from asvpilot.model's matrices (written once as matrices, once expanded)."""
+    built from asvpilot.model's matrices (written once as matrices, once expanded); also for
+    a hull whose every damping coefficient is non-zero (the compiled right-hand side leaves
+    zero terms out, so the shipped sets alone would not exercise every term)."""
     from asvpilot_sim.plant import make_derivative
 
-    p = PARAMETER_SETS[name].scaled(mass=1.1, damping=0.9)
+    if name == "every-term":
+        base = PARAMETER_SETS["skjetne2004"]
+        terms = [DampingTerm(0.5 + k, 0.3 * k, 0.2, 0.7 - 0.1 * k, 0.4) for k in range(5)]
+        p = dataclasses.replace(
+            base, d11=terms[0], d22=terms[1], d23=terms[2], d32=terms[3], d33=terms[4]
+        )
+    else:
+        p = PARAMETER_SETS[name].scaled(mass=1.1, damping=0.9)
     tau_d = (0.3, -0.2, 0.05)
     f = make_derivative(p, lambda t, u, v, r: tau_d, None)
     rng = np.random.default_rng(5)
