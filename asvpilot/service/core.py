@@ -84,6 +84,9 @@ class CoreOutput:
     """The vehicle rebooted (its sequence numbers start again)."""
     stop: int | None = None
     """The core asks the shell to stop with this exit code."""
+    rate_hz: float | None = None
+    """The control loop's rate changed to this [Hz] (fixed schedule: the shell's tick grid
+    follows, :meth:`BridgeCore.control_hz`)."""
 
 
 @dataclass
@@ -234,6 +237,10 @@ class BridgeCore:
     @property
     def period(self) -> float:
         return self.tracker.period
+
+    def control_hz(self) -> float:
+        """The rate the control loop runs at now [Hz]."""
+        return 1.0 / self.tracker.period
 
     # ------------------------------------------------------------------ helpers
     def _reject(self, reason: str) -> None:
@@ -393,6 +400,7 @@ class BridgeCore:
             w, notices = self.streams.due(now)
             for text in notices:  # each once: a rate the autopilot refused, a stream too slow
                 self._notice(text)
+            self._follow_pose_rate()
             if w is not None:
                 self._send(
                     self.commands.send(
@@ -400,6 +408,30 @@ class BridgeCore:
                     )
                 )
         self.commands.expire(now)
+
+    def _follow_pose_rate(self) -> None:
+        """Fixed schedule: run at the rate the pose streams are accepted *and* delivered at
+        when that is below ``control.rate_hz`` (a 40 Hz pose stepped at 50 Hz steps on the
+        same pose twice in 4 of 5 ticks), never above it. The rate changes only when the
+        negotiation settles on a new one (never on a rate asked for and not got); the
+        operator hears of each change once."""
+        if self.tracker.clock.on_state:
+            return  # on_state steps on every pose pair: its rate is the vehicle's already
+        settled = self.streams.settled_hz()
+        if settled is None or settled < self.streams.negotiator.min_hz:
+            return  # below the minimum it does not track (and housekeeping keeps its rate)
+        configured = self.cfg.control.rate_hz
+        hz = min(configured, settled)
+        if abs(hz - self.control_hz()) < 1e-9:
+            return
+        self.tracker.set_rate(hz)
+        self._out.rate_hz = hz
+        if hz < configured:
+            self._notice(
+                f"control loop at {hz:g} Hz, the pose rate (control.rate_hz {configured:g})"
+            )
+        else:
+            self._notice(f"control loop back at {hz:g} Hz (control.rate_hz)")
 
     # ------------------------------------------------------------------ safety
     def stale_timeout_s(self) -> float:

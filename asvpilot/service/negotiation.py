@@ -12,9 +12,11 @@ Rules (pure, time passed in):
   message, so the answer is matched to the one outstanding request.
 - DENIED / FAILED / UNSUPPORTED / TEMPORARILY_REJECTED: ask the next rate down the ladder
   (:data:`LADDER_HZ`, below the refused one) until one is accepted or the ladder ends.
-- ACCEPTED: that is the negotiated rate. If the stream then arrives at less than 80 % of it,
-  ask again (up to :data:`MAX_RETRIES` times, once per ``retry_s``); after that, step down
-  one rung (the autopilot accepted what it cannot deliver).
+- ACCEPTED: that is the negotiated rate. If the stream then arrives, but at less than 80 %
+  of it, ask again (up to :data:`MAX_RETRIES` times, once per ``retry_s``); after that, step down
+  one rung (the autopilot accepted what it cannot deliver). A stream that does not arrive
+  at all is waited for, not stepped down: ArduPilot sends no LOCAL_POSITION_NED until its
+  EKF has an origin, whatever the rate.
 - No answer within ``ack_timeout_s``: counted as a try (unless the stream then arrives at
   the rate: taken as accepted); after :data:`MAX_RETRIES` the next rung. A stream that
   already arrives at the rate wanted is not asked for at all.
@@ -140,6 +142,10 @@ class StreamNegotiator:
                     s.delivered = True
                     notices += self._notices(s)
                     continue
+                if got == 0.0:
+                    # nothing arrives at all: the autopilot has nothing to send yet (no EKF
+                    # origin: LOCAL_POSITION_NED), not a rate it cannot keep; wait for it
+                    continue
                 if s.undelivered >= MAX_RETRIES:  # accepted, never delivered: ask for less
                     s.refused.append(f"{s.accepted_hz:g} Hz accepted but {got:.1f} Hz delivered")
                     s.asking_hz = s.accepted_hz
@@ -219,6 +225,15 @@ class StreamNegotiator:
         if not rates or any(r is None for r in rates):
             return None
         return min(r for r in rates if r is not None)
+
+    def settled_hz(self) -> float | None:
+        """The lowest rate of the pose streams once every one is accepted *and* seen to
+        arrive at it (None before, and when one is refused at every rate): the rate the
+        control loop can run at."""
+        streams = [self.streams[p] for p in self.pose]
+        if not streams or any(s.accepted_hz is None or not s.delivered for s in streams):
+            return None
+        return min(s.accepted_hz for s in streams if s.accepted_hz is not None)
 
     def below_minimum(self) -> str:
         """'' or why the negotiated pose streams are too slow to track: refused at every

@@ -102,8 +102,12 @@ class Service:
         self._tasks: list[asyncio.Task[None]] = []
         self.cpu_start = 0.0
         self.final_summary: dict[str, Any] | None = None
+        self.phase_locked = cfg.control.phase_lock and (
+            abs(cfg.link.stream_hz - cfg.control.rate_hz) < 1e-9
+        )
+        """Ticks follow the pose arrivals' phase: when the control rate is the pose rate."""
         self.monitor = LoopMonitor(
-            phase_locked=self._phase_locked(),
+            phase_locked=self.phase_locked,
             margin_s=cfg.control.phase_margin_ms / 1000.0,
             log=self.log,
         )
@@ -181,9 +185,18 @@ class Service:
         self._send_all(out.messages)
         if out.stepped_rx is not None:
             self.latency.record(self.clock() - out.stepped_rx)
+        if out.rate_hz is not None:
+            self._follow_rate(out.rate_hz)
         if out.stop is not None and not self.stop_event.is_set():
             self.exit_code = out.stop
             self.stop_event.set()
+
+    def _follow_rate(self, hz: float) -> None:
+        """The core runs the loop at the pose streams' negotiated rate now: so do the ticks,
+        phase-locked to the poses (the control rate and the pose rate are the same again)."""
+        if self.scheduler is not None:
+            self.scheduler.set_rate(hz)
+        self.phase_locked = self.monitor.phase_locked = self.cfg.control.phase_lock
 
     def _on_message(self, msg: Any, now: float) -> None:
         out = self.core.on_message(msg, now)
@@ -209,7 +222,7 @@ class Service:
         period, and runs the moment it arrives (one step per period either way)."""
         core = self.core
         if (
-            self._phase_locked()
+            self.phase_locked
             and core.safety.tracking
             and not core.tracker.has_unused_pose(core.state)
             and self._deferred is None
@@ -223,11 +236,6 @@ class Service:
     def _late_tick(self) -> None:
         self._deferred = None
         self._run_tick(self.clock())
-
-    def _phase_locked(self) -> bool:
-        return self.cfg.control.phase_lock and (
-            abs(self.cfg.link.stream_hz - self.cfg.control.rate_hz) < 1e-9
-        )
 
     def _run_tick(self, now: float) -> None:
         self._act(self.core.tick(now))

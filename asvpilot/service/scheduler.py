@@ -179,6 +179,13 @@ class DeadlineGrid:
         if shift > 0.0:
             self.pending_shift = shift
 
+    def set_period(self, period: float, now: float) -> None:
+        """A new rate: the next deadline is one new period after ``now`` (no double tick;
+        a pending phase shift is dropped, the phase lock measures again)."""
+        self.period = period
+        self.pending_shift = 0.0
+        self.start(now)
+
     def apply_shift(self, now: float) -> bool:
         """Apply a pending shift after a call (``k``: the next deadline); True if applied."""
         shift, self.pending_shift = self.pending_shift, 0.0
@@ -221,6 +228,7 @@ class DeadlineScheduler:
         self._task: asyncio.Task[None] | None = None
         self._fd: int | None = None
         self.grid = DeadlineGrid(self.period)
+        self._new_rate: float | None = None
 
     @property
     def rephases(self) -> int:
@@ -293,8 +301,21 @@ class DeadlineScheduler:
         after the current tick returns (it may be called from inside the tick)."""
         self.grid.rephase(shift_s)
 
+    def set_rate(self, rate_hz: float) -> None:
+        """Tick at ``rate_hz`` from the next period on; applied after the current tick
+        returns (it may be called from inside the tick)."""
+        if not rate_hz > 0:
+            raise ValueError("rate_hz must be > 0")
+        self._new_rate = rate_hz
+
     def _apply_shift(self) -> None:
-        if not self.grid.apply_shift(time.monotonic()) or self._fd is None:
+        if self._new_rate is not None:
+            self.period = 1.0 / self._new_rate
+            self._new_rate = None
+            self.grid.set_period(self.period, time.monotonic())
+        elif not self.grid.apply_shift(time.monotonic()):
+            return
+        if self._fd is None:
             return
         lib = _get_libc()
         assert lib is not None

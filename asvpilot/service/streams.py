@@ -166,6 +166,10 @@ class StreamRequests:
         """The negotiated rate of the pose streams (None until both are settled)."""
         return self.negotiator.planned_hz()
 
+    def settled_hz(self) -> float | None:
+        """The pose streams' rate once accepted and delivered (the control loop's rate)."""
+        return self.negotiator.settled_hz()
+
     def below_minimum(self) -> str:
         """'' or why the pose streams are too slow to track, naming the stream and rate:
         once negotiated, the negotiated rate; before, the rate the last two messages of a

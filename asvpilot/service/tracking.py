@@ -217,6 +217,15 @@ class Tracker:
         self.last_tau_norm: Vec3 = (0.0, 0.0, 0.0)
         self.pose_age = LatencyStats()
 
+    def set_rate(self, hz: float) -> None:
+        """Step at ``hz`` from now on: dt's nominal value, the gap bound and the metrics'
+        step follow (the negotiated pose rate, :meth:`BridgeCore.control_hz`)."""
+        self.period = 1.0 / hz
+        self.gap_max = self.cfg.control.max_gap_periods * self.period
+        self.clock.period = self.segments.period = self.period
+        if self.segments.current is not None:
+            self.segments.current.dt = self.period
+
     def start(self, now: float, state: VehicleState, *, fresh: bool) -> None:
         """Open a segment; with ``fresh`` the trajectory starts again (relative: at the pose)."""
         if fresh:

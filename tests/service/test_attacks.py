@@ -243,9 +243,7 @@ def test_tcpin_frames_cannot_be_spliced_across_clients(signed: bool) -> None:
     assert [m.x for m in poses] == [1.0] * 20  # every genuine pose, no forged one
 
 
-def _sitl_loop(
-    tmp: Path, encoder: str, gcs_sysid_after_3s: int, seconds: float
-) -> tuple[Any, Any]:
+def _sitl_loop(tmp: Path, encoder: str, gcs_sysid_after_3s: int, seconds: float) -> tuple[Any, Any]:
     """The service (``encoder``, sysid 255) and the bundled SITL vehicle over the memory link,
     in virtual time; 3 s in (tracking), the vehicle's MAV_GCS_SYSID becomes
     ``gcs_sysid_after_3s`` (an autopilot reconfigured under the service: the start-up check of

@@ -216,7 +216,67 @@ def test_a_default_rover_denies_50_hz_the_service_takes_40_says_so_once_and_does
     assert "asvpilot: stream ATTITUDE: 40 Hz (asked 50 Hz; 50 Hz DENIED)" in texts
     # tracking from the moment the pose arrives at 40 Hz, one segment, no failsafe
     assert [tr[2] for tr in run.transitions()] == ["ready", "tracking"]
-    assert {r[SEG] for r in run.rows} == {1} and len(run.rows) > 25 * 50 * 0.9
+    assert {r[SEG] for r in run.rows} == {1} and len(run.rows) > 25 * 40 * 0.9
+
+
+def test_the_control_loop_runs_at_the_rate_the_pose_stream_delivers() -> None:
+    run = make()  # control.rate_hz 50, link.stream_hz 50
+    script = Script(rate_hz=1.0)
+    drive(run, script, 0.0, 30.0, extra=RoverStreams(run, script))
+    core = run.core
+    # the loop stepped down once, to the 40 Hz the autopilot delivers, and stayed there
+    assert [hz for _, hz in run.rates] == [40.0]
+    assert core.period == pytest.approx(1 / 40) and core.tracker.gap_max == pytest.approx(0.125)
+    assert core.stale_timeout_s() == max(core.cfg.safety.stale_timeout_s, 3 / 40)
+    said = [line for line in run.logs if line.startswith("control loop")]
+    assert said == ["control loop at 40 Hz, the pose rate (control.rate_hz 50)"]
+    texts = _reassembled([m for _, m in run.of("STATUSTEXT")])
+    assert "asvpilot: control loop at 40 Hz, the pose rate (control.rate_hz 50)" in texts
+    # from the change on, one step per 40 Hz pose: dt (trajectory time) 25 ms, no pose twice
+    t_change = run.rates[0][0]
+    late = [r for r in run.rows if r[0] > t_change + 1.0 - 1e-9 and r[SEG] == 1]
+    steps = [b[0] - a[0] for a, b in itertools.pairwise(late)]
+    assert len(late) > 20 * 40 * 0.95
+    assert min(steps) == pytest.approx(0.025, abs=1e-6)
+    assert max(steps) == pytest.approx(0.025, abs=1e-6)
+    assert core.tracker.gaps == 0
+    assert [tr[2] for tr in run.transitions()] == ["ready", "tracking"]
+
+
+def test_a_position_stream_that_waits_for_the_ekf_origin_is_not_stepped_down() -> None:
+    # the bundled SITL with its defaults: LOCAL_POSITION_NED only after 11 s (no EKF origin
+    # before). Found on it: 40 Hz, accepted while nothing arrived, was taken for a rate the
+    # autopilot cannot deliver and walked down the ladder to 20 Hz.
+    run = make()
+    script = Script(rate_hz=1.0, lp_from=11.0)
+    drive(run, script, 0.0, 30.0, extra=RoverStreams(run, script))
+    assert run.core.streams.negotiator.negotiated_hz("LOCAL_POSITION_NED") == 40.0
+    said = [line for line in run.logs if line.startswith(("stream LOCAL", "control loop"))]
+    assert said == [
+        "stream LOCAL_POSITION_NED: 40 Hz (asked 50 Hz; 50 Hz DENIED)",
+        "control loop at 40 Hz, the pose rate (control.rate_hz 50)",
+    ]
+    assert [hz for _, hz in run.rates] == [40.0]
+
+
+def test_a_rate_accepted_but_not_delivered_does_not_move_the_loop() -> None:
+    run = make()
+    script = Script(rate_hz=1.0)  # accepts every rate and never changes what it sends
+
+    seen = 0
+
+    def accepts_everything(_t: float) -> list[Any]:
+        nonlocal seen
+        new, seen = run.sent[seen:], len(run.sent)
+        return [
+            mavlink.MAVLink_command_ack_message(m.command, 0, 0, 0, 255, 191)
+            for _, m in new
+            if m.get_type() == "COMMAND_LONG"
+        ]
+
+    drive(run, script, 0.0, 40.0, extra=accepts_everything)
+    assert run.rates == [] and run.core.period == pytest.approx(1 / 50)
+    assert not [line for line in run.logs if line.startswith("control loop")]
 
 
 def test_below_the_minimum_stream_rate_the_service_names_it_and_does_not_track() -> None:
@@ -224,6 +284,7 @@ def test_below_the_minimum_stream_rate_the_service_names_it_and_does_not_track()
     script = Script(rate_hz=1.0)
     drive(run, script, 0.0, 30.0, extra=RoverStreams(run, script, limit_hz=4.0))
     assert run.core.streams.planned_hz() == 2.0
+    assert run.rates == []  # the loop (and its housekeeping) does not slow down to 2 Hz
     reason = run.core.safety.reason
     assert "stream LOCAL_POSITION_NED at 2 Hz, below the minimum 10 Hz" in reason
     assert "tracking" not in [tr[2] for tr in run.transitions()]

@@ -1,63 +1,33 @@
-"""Issue 21, must show: a vehicle that refuses 50 Hz streams like a default ArduPilot Rover
-(SCHED_LOOP_RATE 50: SET_MESSAGE_INTERVAL above 40 Hz DENIED, ~1 Hz default streams) and
-the service with the shipped config: one tracking segment of 60 s, converged, the refused
-rate reported in the service's output.
+"""Issue 21, must show: the bundled SITL with its defaults (it behaves like a default ArduPilot
+Rover: SCHED_LOOP_RATE 50, so SET_MESSAGE_INTERVAL above 40 Hz is DENIED; ~1 Hz default
+streams; a 15 s pre-arm period with "PreArm:" STATUSTEXT; 11 s before the EKF origin and
+LOCAL_POSITION_NED; boot text on the link) and the service with the shipped config, run as the
+README's recipe runs them: one tracking segment of 60 s, converged, the refused rate and the
+control loop's 40 Hz reported in the service's output.
 
-The bundled SITL refuses like the firmware once it has SCHED_LOOP_RATE (then it runs with
-``--param SCHED_LOOP_RATE=50``); before that, :mod:`tests.service.denying_relay` stands in
-for the limit between a SITL with ~1 Hz default streams and the service.
+No ``--param`` is passed to the SITL (``fast_boot=False``): every boot delay is the default
+one, so the run takes ~15 s of pre-arm plus the 60 s of tracking.
 """
 
 from __future__ import annotations
 
-import contextlib
 import json
 import subprocess
 import sys
-from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-import yaml
-
-from asvpilot_sim.sitl.params import SPECS
 
 from ..sitl.helpers import ROOT, free_udp_port, sitl
-from .denying_relay import DenyingRelay
 
 pytestmark = [pytest.mark.sitl, pytest.mark.slow]
 
-NAMES = {s.name for s in SPECS}
 
-
-@contextlib.contextmanager
-def default_rover(tmp: Path, service_port: int) -> Iterator[DenyingRelay | None]:
-    """A vehicle that refuses the service's 50 Hz request, streaming to ``service_port``."""
-    if "SCHED_LOOP_RATE" in NAMES:  # the SITL does it itself
-        args = ["--config", "demo-circle", "--param", "SCHED_LOOP_RATE=50"]
-        for fast in ("ASV_PREARM_S", "ASV_EKF_ORIGIN_S"):  # boot delays: not what this shows
-            if fast in NAMES:
-                args += ["--param", f"{fast}=0"]
-        with sitl([*args, "--out", f"udpout:127.0.0.1:{service_port}"]):
-            yield None
-        return
-    scen = yaml.safe_load((ROOT / "config/scenarios/demo-circle.yaml").read_text())
-    scen.setdefault("sitl", {})["streams"] = {"local_position_ned": 1.0, "attitude": 1.0}
-    path = tmp / "slow-default-streams.yaml"
-    path.write_text(yaml.safe_dump(scen))
-    vehicle_port = free_udp_port()
-    with (
-        DenyingRelay(vehicle_port, service_port, limit_hz=40.0) as relay,
-        sitl(["--config", str(path), "--out", f"udpout:127.0.0.1:{vehicle_port}"]),
-    ):
-        yield relay
-
-
-def test_shipped_config_against_a_default_rover_tracks_60_s_in_one_converged_segment(
+def test_shipped_config_against_the_default_sitl_tracks_60_s_in_one_converged_segment(
     tmp_path: Path,
 ) -> None:
     port = free_udp_port()
-    with default_rover(tmp_path, port) as relay:
+    with sitl(["--out", f"udpout:127.0.0.1:{port}"], fast_boot=False):
         proc = subprocess.run(
             [
                 sys.executable,
@@ -78,17 +48,16 @@ def test_shipped_config_against_a_default_rover_tracks_60_s_in_one_converged_seg
             cwd=ROOT,
             capture_output=True,
             text=True,
-            timeout=240,
+            timeout=300,
             check=False,
         )
     out = proc.stdout
     assert proc.returncode == 0, out[-3000:] + proc.stderr[-2000:]
-    # the refused rate, once per stream, in the service's own output
+    # the refused rate, once per stream, and the loop's rate, once, in the service's output
     assert out.count("stream LOCAL_POSITION_NED: 40 Hz (asked 50 Hz; 50 Hz DENIED)") == 1
     assert out.count("stream ATTITUDE: 40 Hz (asked 50 Hz; 50 Hz DENIED)") == 1
-    if relay is not None:
-        assert relay.denied and all(hz > 40.0 for hz in relay.denied)
-        assert len(relay.denied) <= 4  # a refusal per stream, not one every second
+    assert out.count("control loop at 40 Hz, the pose rate (control.rate_hz 50)") == 1
+    assert "PreArm:" in out  # the autopilot's reasons while it refused to arm
     (run,) = list((tmp_path / "run").iterdir())
     metrics = json.loads((run / "metrics.json").read_text())
     m = metrics["nn"]  # the shipped controller's name

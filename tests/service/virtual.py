@@ -56,6 +56,8 @@ class Script:
     pose: tuple[float, float, float] = (1.0, -2.0, 0.3)
     silent: Callable[[float], bool] = lambda t: False
     poses: bool = True
+    lp_from: float = -1.0
+    """LOCAL_POSITION_NED only from this time on (an autopilot waiting for its EKF origin)."""
     next_hb: float = 0.0
     next_pose: float = 0.0
     sent: list[tuple[float, Any]] = field(default_factory=list)
@@ -73,7 +75,7 @@ class Script:
                 self.next_pose = t + 1.0 / self.rate_hz
             ms = round((t - self.boot) * 1000) + self.ms_offset
             x, y, psi = self.pose
-            out += [lp(ms, x, y), att(ms, psi)]
+            out += [lp(ms, x, y), att(ms, psi)] if t >= self.lp_from else [att(ms, psi)]
         return out
 
 
@@ -86,9 +88,13 @@ class Run:
 
     stops: list[tuple[float, int]] = field(default_factory=list)
 
+    rates: list[tuple[float, float]] = field(default_factory=list)
+
     def note(self, t: float, res: CoreOutput) -> None:
         """Record what one core call produced."""
         self.sent += [(t, m) for m in res.messages]
+        if res.rate_hz is not None:
+            self.rates.append((t, res.rate_hz))
         if res.stop is not None:
             self.stops.append((t, res.stop))
 
@@ -122,7 +128,10 @@ def drive(
     step: float = 0.001,
     extra: Callable[[float], list[Any]] | None = None,
 ) -> None:
-    """Advance virtual time from t0 to t1: vehicle messages first, then the due ticks."""
+    """Advance virtual time from t0 to t1: vehicle messages first, then the due ticks.
+
+    The ticks follow the core's rate like the shell's scheduler: when a call says the
+    control rate changed (``rate_hz``), the next tick is one new period later."""
     core = run.core
     period = core.period if not core.tracker.clock.on_state else 0.05
     n = round((t1 - t0) / step)
@@ -133,6 +142,11 @@ def drive(
         for m in msgs:
             res = core.on_message(m, t)
             run.note(t, res)
+            if res.rate_hz is not None:
+                period, next_tick = 1.0 / res.rate_hz, t + 1.0 / res.rate_hz
         if t + 1e-9 >= next_tick:
             next_tick += period
-            run.note(t, core.tick(t))
+            res = core.tick(t)
+            run.note(t, res)
+            if res.rate_hz is not None:
+                period, next_tick = 1.0 / res.rate_hz, t + 1.0 / res.rate_hz

@@ -21,7 +21,7 @@ from typing import Any
 
 import pytest
 
-from .helpers import ROOT, free_udp_port, gcs, mavproxy_exe, sitl
+from .helpers import ROOT, free_udp_port, gcs, mavproxy_exe, sitl, wait_for_line
 
 pytestmark = pytest.mark.sitl
 
@@ -83,6 +83,45 @@ def test_mavproxy_prints_the_services_statustext_with_no_command_typed(tmp_path:
             child.close(force=True)
     assert svc.returncode == 0, out[-2000:]
     assert "state ready -> tracking" in out
+
+
+def test_a_default_mavproxy_locks_on_the_autopilot_component_and_drops_the_services_text(
+    tmp_path: Path,
+) -> None:
+    """Why no identity works with a plain ``mavproxy.py --master=...`` (MAVProxy 1.8.75):
+    its first autopilot HEARTBEAT sets *both* target_system and target_component (1:1), and
+    it handles (and prints) only messages from exactly that system and component. The
+    service's STATUSTEXT from 1:191 is dropped until the component lock is lifted
+    (``set target_component 0``, or ``--target-system 1`` at start, which skips the lock);
+    the very next one is printed then."""
+    pexpect = pytest.importorskip("pexpect")
+    exe = mavproxy_exe()
+    svc_port, gcs_port = free_udp_port(), free_udp_port()
+    outs = ["--out", f"udpout:127.0.0.1:{svc_port}", "--out", f"udpout:127.0.0.1:{gcs_port}"]
+    with sitl([*outs, "--param", "SYSID_MYGCS=1"]):
+        child = pexpect.spawn(
+            sys.executable,
+            [exe, f"--master=udpin:127.0.0.1:{gcs_port}", "--default-modules=cmdlong,param"],
+            cwd=str(tmp_path),
+            encoding="utf-8",
+            timeout=40,
+        )
+        seen = io.StringIO()
+        child.logfile_read = seen
+        svc = _service(svc_port, 1, 8.0)
+        try:
+            child.expect(r"online system 1")
+            wait_for_line(svc, "state ready -> tracking", 30.0)
+            child.expect(pexpect.TIMEOUT, timeout=1.0)  # what MAVProxy printed so far
+            before = seen.getvalue()
+            child.sendline("set target_component 0")
+            child.expect(r"AP: asvpilot stopped")  # the service's last STATUSTEXT
+        finally:
+            out = svc.communicate(timeout=60)[0]
+            child.sendline("exit")
+            child.close(force=True)
+    assert svc.returncode == 0, out[-2000:]
+    assert "AP: asvpilot" not in before, before[-2000:]
 
 
 def _statustexts(conn: Any, seconds: float) -> tuple[int | None, list[Any]]:
