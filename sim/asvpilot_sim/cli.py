@@ -178,6 +178,12 @@ def _parser() -> argparse.ArgumentParser:
         help="service YAML or preset name (default: the shipped service.yaml)",
     )
     demo.add_argument("--duration", type=float, default=60.0, help="seconds of tracking")
+    demo.add_argument(
+        "--fast-boot",
+        action="store_true",
+        help="start the SITL without its ArduPilot-like boot delays (15 s pre-arm, 11 s to "
+        "the EKF origin) and 50 Hz loop limit (default: as a default ArduPilot Rover)",
+    )
     demo.add_argument("--no-dashboard", action="store_true", help="plain log lines")
     demo.add_argument("--run-dir", default=None, help="service run directory")
 
@@ -512,8 +518,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
             "-m",
             "asvpilot_sim.cli",
             "sitl",
-            # until the service negotiates stream rates (issue 21): no boot delays
-            *FAST_BOOT_ARGS,
+            # as a default ArduPilot Rover unless asked (docs/sitl.md)
+            *(FAST_BOOT_ARGS if args.fast_boot else ()),
             "--config",
             scenario,
             "--quiet",

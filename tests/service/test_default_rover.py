@@ -61,7 +61,9 @@ def test_shipped_config_against_the_default_sitl_tracks_60_s_in_one_converged_se
     (run,) = list((tmp_path / "run").iterdir())
     metrics = json.loads((run / "metrics.json").read_text())
     m = metrics["nn"]  # the shipped controller's name
-    assert m["service"]["segments"] == 1, m["service"]["transitions"]
+    why = [(t["t"], t["to"], t["reason"]) for t in m["service"]["transitions"]]
+    said = [line for line in out.splitlines() if not line.startswith(("asvpilot ", "  "))]
+    assert m["service"]["segments"] == 1, (why, said[-40:])
     assert m["converged"] is True and m["duration_s"] >= 59.0
     assert "segment 1 of 1, controller nn: converged after" in out
     assert "tracking -> failsafe" not in out

@@ -43,4 +43,7 @@ def test_demo_runs_and_summarises(tmp_path: Path) -> None:
     (run,) = list(tmp_path.iterdir())
     assert {p.name for p in run.iterdir()} == {"service.csv", "traffic.tlog", "metrics.json"}
     rows = (run / "service.csv").read_text().splitlines()
-    assert len(rows) > 6 * 50 * 0.9  # ~50 Hz for 6 s
+    # the demo's SITL is a default Rover (docs/sitl.md): 40 Hz streams, the loop follows
+    assert "control loop at 40 Hz, the pose rate (control.rate_hz 50)" in out
+    assert "autopilot refuses to arm: PreArm:" in out
+    assert 6 * 40 * 0.9 < len(rows) < 6 * 50 * 0.9  # ~40 Hz for 6 s
