@@ -40,13 +40,13 @@ from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from asvpilot.link.modes import MANUAL
 from asvpilot.service import messages
 from asvpilot.service.arming import StartupCommands
 from asvpilot.service.config import ServiceConfig
 from asvpilot.service.diagnosis import Diagnosis
+from asvpilot.service.facts import policy_inputs
 from asvpilot.service.feedback import feedback_for
-from asvpilot.service.reporting import ReasonReporter
+from asvpilot.service.reporting import Announcer
 from asvpilot.service.safety import (
     EXIT_NO_VEHICLE,
     PolicyInputs,
@@ -55,9 +55,9 @@ from asvpilot.service.safety import (
     decide,
 )
 from asvpilot.service.scheduler import PhaseEstimator
-from asvpilot.service.streams import Commands, StreamRequests, Wanted
+from asvpilot.service.streams import Commands, streams_for
 from asvpilot.service.tracking import Tracker
-from asvpilot.service.vehicle_link import Latch, VehicleLink
+from asvpilot.service.vehicle_link import VehicleLink
 from asvpilot.service.vehicle_state import VehicleState
 
 __all__ = ["EXIT_NO_VEHICLE", "BridgeCore", "CoreOutput"]
@@ -67,8 +67,6 @@ ATT = mavlink.MAVLINK_MSG_ID_ATTITUDE
 HEARTBEAT = mavlink.MAVLINK_MSG_ID_HEARTBEAT
 ACK = mavlink.MAVLINK_MSG_ID_COMMAND_ACK
 STATUSTEXT = mavlink.MAVLINK_MSG_ID_STATUSTEXT
-STALE_PERIODS = 3.0
-"""The stale timeout is at least this many periods of the negotiated pose rate."""
 
 
 @dataclass
@@ -178,7 +176,6 @@ class BridgeCore:
         self.cfg = cfg
         self.log = log
         self.started = started
-        self.link_name = link_name or cfg.link.connect
         self.rejected: dict[str, int] = {}
         s = cfg.safety
         self.state = VehicleState(
@@ -187,49 +184,49 @@ class BridgeCore:
             max_position=s.max_position,
             stale_s=s.stale_timeout_s,
         )
-        self.safety = SafetyMachine(log=self._on_transition, entered_at=started)
+        self.voice = Announcer(
+            self._log,
+            self._out_messages,
+            lambda: self.safety.state is ServiceState.FAILSAFE,
+        )
+        self.safety = SafetyMachine(
+            log=lambda text: self.voice.transition(
+                text, self.safety.entered_at, self.safety.state.value, self.safety.reason
+            ),
+            entered_at=started,
+        )
         self.tracker = Tracker(cfg, self._log, clock_us=clock_us)
         self.tracker.on_row = on_row
         self.vehicle = VehicleLink(s, log=self._log, reject=self._reject)
         self.commands = Commands(cfg.link, reject=self._reject)
         self.startup = StartupCommands(self.commands, arm_timeout_s=s.arm_timeout_s, log=self._log)
-        # the encoder's strategies, picked once: RC overrides need MANUAL; what shows that the
-        # vehicle applies our setpoints depends on the message (feedback.py)
-        kind = cfg.encoder.type
-        self.needs_manual = kind == "rc_override"
-        self.feedback = feedback_for(kind, cfg.encoder.rc_channels, s.ignored_timeout_s)
-        fb, fb_hz = self.feedback, cfg.link.feedback_hz
-        self.streams = StreamRequests(
-            cfg.link.stream_hz,
-            Wanted(fb.mtype, fb.msgid, fb_hz) if fb_hz > 0 else None,
-            # on_state (lockstep): the vehicle steps when we do, its rate is ours: no minimum
-            min_hz=0.0
-            if cfg.control.schedule == "on_state"
-            else min(cfg.link.min_stream_hz, cfg.link.stream_hz),
-        )
+        # what shows that the vehicle applies our setpoints depends on the message (feedback.py)
+        self.feedback = feedback_for(cfg.encoder.type, cfg.encoder.rc_channels, s.ignored_timeout_s)
+        self.streams, self.pose_rate = streams_for(cfg, self.feedback)
         self.phase = PhaseEstimator()
         self.fault = HeldFault()
         self.conflict = Conflict()
         self.periodic = Periodic(cfg, started)
         self.link_hint = (
-            f"no HEARTBEAT from sysid {cfg.link.vehicle_sysid} on {self.link_name} - is the "
+            f"no HEARTBEAT from sysid {cfg.link.vehicle_sysid} on {link_name or cfg.link.connect}"
+            " - is the "
             "vehicle or `asvpilot-sim sitl` running?"
         )
-        self.reporter = ReasonReporter()
         self.diagnosis = Diagnosis(
             our_sysid=cfg.link.sysid,
             we_sign=cfg.link.signing_key_file is not None,
             checks_gcs_sysid=cfg.encoder.type in ("rc_override", "manual_control"),
         )
-        self.unsigned_rejected: Callable[[], int] = lambda: 0
-        """How many packets with the vehicle's ids failed our signature check (the shell's
-        endpoint counts them; the core never sees them)."""
-        self.statustext_id = 0
         self.stop: int | None = None
         """Set once the core asked to stop (the exit code)."""
         self._out = CoreOutput()
 
     # ------------------------------------------------------------------ views
+    @property
+    def needs_manual(self) -> bool:
+        """RC overrides act only in MANUAL (the encoder's strategy, from the config)."""
+        return self.cfg.encoder.type == "rc_override"
+
     @property
     def steps(self) -> int:
         return self.tracker.steps
@@ -253,27 +250,13 @@ class BridgeCore:
     def _send(self, msg: Any) -> None:
         self._out.messages.append(msg)
 
+    def _out_messages(self, msgs: list[Any]) -> None:
+        self._out.messages += msgs
+
     def _request_stop(self, code: int) -> None:
         if self.stop is None:
             self.stop = code
         self._out.stop = self.stop
-
-    def _on_transition(self, text: str) -> None:
-        self._log(text)
-        self.reporter.transition(self.safety.entered_at, self.safety.reason)
-        self._statustext(f"asvpilot {self.safety.state.value}: {self.safety.reason}")
-
-    def _statustext(self, text: str) -> None:
-        """To the GCS: WARNING in FAILSAFE, INFO otherwise; long text in MAVLink 2 chunks."""
-        warn = self.safety.state is ServiceState.FAILSAFE
-        sev = mavlink.MAV_SEVERITY_WARNING if warn else mavlink.MAV_SEVERITY_INFO
-        self.statustext_id += 1
-        self._out.messages += messages.statustext(sev, text, self.statustext_id)
-
-    def _notice(self, text: str) -> None:
-        """Something the operator should hear of once: log line and STATUSTEXT."""
-        self._log(text)
-        self._statustext(f"asvpilot: {text}")
 
     def neutral(self) -> Any:
         """The all-zero setpoint; never raises."""
@@ -347,7 +330,7 @@ class BridgeCore:
         got = self.commands.on_ack(msg)
         if got is not None and got[0] == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
             for text in self.streams.on_ack(now, got[1]):
-                self._notice(text)
+                self.voice.notice(text)
         if got is None or got[1] != mavlink.MAV_RESULT_ACCEPTED:
             return
         # taken now, so that a lockstep vehicle waiting for the first setpoint gets it at
@@ -397,95 +380,32 @@ class BridgeCore:
             self._out.messages += self.diagnosis.requests(
                 now, (link.vehicle_sysid, link.vehicle_compid)
             )
-            w, notices = self.streams.due(now)
+            request, notices = self.streams.request(now, self.commands)
             for text in notices:  # each once: a rate the autopilot refused, a stream too slow
-                self._notice(text)
+                self.voice.notice(text)
             self._follow_pose_rate()
-            if w is not None:
-                self._send(
-                    self.commands.send(
-                        now, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, w.msgid, 1e6 / w.hz
-                    )
-                )
+            if request is not None:
+                self._send(request)
         self.commands.expire(now)
 
     def _follow_pose_rate(self) -> None:
-        """Fixed schedule: run at the rate the pose streams are accepted *and* delivered at
-        when that is below ``control.rate_hz`` (a 40 Hz pose stepped at 50 Hz steps on the
-        same pose twice in 4 of 5 ticks), never above it. The rate changes only when the
-        negotiation settles on a new one (never on a rate asked for and not got); the
-        operator hears of each change once."""
-        if self.tracker.clock.on_state:
-            return  # on_state steps on every pose pair: its rate is the vehicle's already
-        settled = self.streams.settled_hz()
-        if settled is None or settled < self.streams.negotiator.min_hz:
-            return  # below the minimum it does not track (and housekeeping keeps its rate)
-        configured = self.cfg.control.rate_hz
-        hz = min(configured, settled)
-        if abs(hz - self.control_hz()) < 1e-9:
+        """Fixed schedule: the loop runs at the pose streams' settled rate
+        (:meth:`PoseRate.follow`); each change is told once and goes to the shell."""
+        hz, text = self.pose_rate.follow(self.streams.settled_hz(), self.control_hz())
+        if hz is None:
             return
         self.tracker.set_rate(hz)
         self._out.rate_hz = hz
-        if hz < configured:
-            self._notice(
-                f"control loop at {hz:g} Hz, the pose rate (control.rate_hz {configured:g})"
-            )
-        else:
-            self._notice(f"control loop back at {hz:g} Hz (control.rate_hz)")
+        self.voice.notice(text)
 
     # ------------------------------------------------------------------ safety
     def stale_timeout_s(self) -> float:
-        """``safety.stale_timeout_s``, or 3 periods of the negotiated pose rate when that is
-        longer: a pose stream the autopilot holds at a lower rate is not stale between
-        two of its messages (no flapping on a rate we asked for and did not get)."""
-        hz = self.streams.planned_hz()
-        base = self.cfg.safety.stale_timeout_s
-        return base if hz is None or hz <= 0 else max(base, STALE_PERIODS / hz)
-
-    def _pose_missing(self) -> str:
-        """The one state message that has never arrived while the other has ('' else)."""
-        lp, att = self.state.lp_rx > -math.inf, self.state.att_rx > -math.inf
-        if att and not lp:
-            return "LOCAL_POSITION_NED"
-        if lp and not att:
-            return "ATTITUDE"
-        return ""
+        """The stale timeout at the negotiated pose rate (:meth:`PoseRate.stale_timeout_s`)."""
+        return self.pose_rate.stale_timeout_s(self.streams.planned_hz())
 
     def inputs(self, now: float) -> PolicyInputs:
-        """The facts the policy decides on, at ``now``."""
-        s = self.cfg.safety
-        v = self.vehicle
-        mode_reason = ""
-        if self.needs_manual and v.mode != MANUAL:
-            mode_reason = f"vehicle not in MANUAL (mode {v.mode})"
-        dg = self.diagnosis
-        hint = dg.rejected_hint()
-        fault = self.fault.active(now)
-        if fault.startswith("vehicle ignores setpoints"):
-            fault += hint
-        return PolicyInputs(
-            heartbeat_age_s=v.heartbeat_age(now),
-            heartbeat_timeout_s=s.heartbeat_timeout_s,
-            pose_complete=self.state.complete,
-            pose_age_s=self.state.age(now),
-            stale_timeout_s=self.stale_timeout_s(),
-            streams=self.streams.below_minimum() or dg.gcs_sysid_blocker(),
-            pose_missing=self._pose_missing(),
-            armed=v.armed,
-            mode_reason=mode_reason,
-            conflict=self.conflict.active(now, self.state.conflict_t, s.conflict_hold_s),
-            fault=fault,
-            disarmed_hint=hint,
-            disarm_latched=v.latch is Latch.LATCHED,
-            link_hint=self.link_hint
-            + dg.waiting_hint(self.unsigned_rejected(), self.cfg.link.vehicle_sysid),
-            since_start_s=now - self.started,
-            vehicle_timeout_s=s.vehicle_timeout_s,
-            restart_on_resume=self.cfg.control.restart_on_resume,
-            wants_mode=s.set_manual and v.mode != MANUAL,
-            wants_arm=s.arm and not v.armed and self.startup.may_arm,
-            vehicle_restarted=v.restarted,
-        )
+        """The facts the policy decides on, at ``now`` (:mod:`asvpilot.service.facts`)."""
+        return policy_inputs(self, now)
 
     def _update_safety(self, now: float) -> None:
         sm = self.safety
@@ -509,13 +429,8 @@ class BridgeCore:
                 self.tracker.controller.set_learning(False)
                 self.feedback.reset()
         elif d.reason and st is not ServiceState.TRACKING:
-            # READY / WAITING / FAILSAFE: say what it waits for once per cause (its numbers
-            # change every tick), then a summary every 10 s while it lasts (reporting.py)
-            sm.reason = d.reason
-            line = self.reporter.update(now, st.value, d.reason)
-            if line is not None:
-                self._log(line)
-                self._statustext(f"asvpilot {line}")
+            sm.reason = d.reason  # said once per cause, then summaries (reporting.py)
+            self.voice.waiting(now, st.value, d.reason)
         for m in self.startup.run(now, d):
             self._send(m)
 

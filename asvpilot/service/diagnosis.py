@@ -17,6 +17,7 @@ collects the evidence (pure, fed by the core) and says which it is:
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -40,6 +41,9 @@ class Diagnosis:
         self.gcs_sysid: dict[str, int] = {}
         self.param_tries = 0
         self.next_param_request = 0.0
+        self.unsigned_rejected: Callable[[], int] = lambda: 0
+        """How many packets with the vehicle's ids failed our signature check (the shell's
+        endpoint counts them; the core never sees them)."""
 
     # ------------------------------------------------------------------ evidence
     def on_vehicle_message(self, msg: Any) -> None:

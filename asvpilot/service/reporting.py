@@ -16,9 +16,15 @@ console, the journal and STATUSTEXT all take their text from here (STATUSTEXT lo
 from __future__ import annotations
 
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
-__all__ = ["ReasonReporter", "cause_key"]
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from asvpilot.service.messages import statustext
+
+__all__ = ["Announcer", "ReasonReporter", "cause_key"]
 
 SUMMARY_S = 10.0
 SUMMARY_MAX_S = 60.0
@@ -81,3 +87,46 @@ class ReasonReporter:
             self.lines += 1
             return f"{state}: {reason} (for {now - c.since:.0f} s, seen {c.count} times)"
         return None
+
+
+class Announcer:
+    """The operator's channel: every line is logged and sent as a STATUSTEXT (WARNING in
+    FAILSAFE, INFO otherwise; long text in MAVLink 2 chunks, each text its own ``id``), and
+    the waiting reasons go through a :class:`ReasonReporter`. ``log(text)`` and
+    ``send(messages)`` are the core's; ``failsafe()`` says whether it is in FAILSAFE."""
+
+    def __init__(
+        self,
+        log: Callable[[str], None],
+        send: Callable[[list[Any]], None],
+        failsafe: Callable[[], bool],
+    ) -> None:
+        self.log = log
+        self.send = send
+        self.failsafe = failsafe
+        self.reporter = ReasonReporter()
+        self.statustext_id = 0
+
+    def statustext(self, text: str) -> None:
+        sev = mavlink.MAV_SEVERITY_WARNING if self.failsafe() else mavlink.MAV_SEVERITY_INFO
+        self.statustext_id += 1
+        self.send(statustext(sev, text, self.statustext_id))
+
+    def notice(self, text: str) -> None:
+        """Something the operator should hear of once: log line and STATUSTEXT."""
+        self.log(text)
+        self.statustext(f"asvpilot: {text}")
+
+    def transition(self, text: str, now: float, state: str, reason: str) -> None:
+        """A state change (``text``: the machine's line): logged, and to the GCS."""
+        self.log(text)
+        self.reporter.transition(now, reason)
+        self.statustext(f"asvpilot {state}: {reason}")
+
+    def waiting(self, now: float, state: str, reason: str) -> None:
+        """READY / WAITING / FAILSAFE say what they wait for: once per cause (its numbers
+        change every tick), then a summary while it lasts."""
+        line = self.reporter.update(now, state, reason)
+        if line is not None:
+            self.log(line)
+            self.statustext(f"asvpilot {line}")

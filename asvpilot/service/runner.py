@@ -92,7 +92,7 @@ class Service:
         )
         self.endpoint.transport.on_lost = self._on_link_lost
         counters = codec.counters
-        self.core.unsigned_rejected = lambda: counters.rejected.get(UNSIGNED, 0)
+        self.core.diagnosis.unsigned_rejected = lambda: counters.rejected.get(UNSIGNED, 0)
         self.stop_event = asyncio.Event()
         self.exit_code = EXIT_OK
         self.scheduler: DeadlineScheduler | None = None

@@ -18,11 +18,21 @@ from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from asvpilot.service.config import LinkConfig
+from asvpilot.service.config import LinkConfig, ServiceConfig
 from asvpilot.service.messages import command_long
 from asvpilot.service.negotiation import StreamNegotiator
 
-__all__ = ["ACK_WINDOW_S", "OUR_COMMANDS", "Commands", "RateMeter", "StreamRequests", "Wanted"]
+__all__ = [
+    "ACK_WINDOW_S",
+    "OUR_COMMANDS",
+    "STALE_PERIODS",
+    "Commands",
+    "PoseRate",
+    "RateMeter",
+    "StreamRequests",
+    "Wanted",
+    "streams_for",
+]
 
 RATED_TYPES = ("LOCAL_POSITION_NED", "ATTITUDE", "HEARTBEAT", "RC_CHANNELS", "SERVO_OUTPUT_RAW")
 """Message types whose rates are measured (a bounded set)."""
@@ -158,6 +168,14 @@ class StreamRequests:
             return None, notices
         return Wanted(req.name, req.msgid, req.hz), notices
 
+    def request(self, now: float, commands: Commands) -> tuple[Any, list[str]]:
+        """The SET_MESSAGE_INTERVAL to send now (or None, :meth:`due`) and the notices."""
+        w, notices = self.due(now)
+        if w is None:
+            return None, notices
+        cmd = commands.send(now, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, w.msgid, 1e6 / w.hz)
+        return cmd, notices
+
     def on_ack(self, now: float, result: int) -> list[str]:
         """The COMMAND_ACK of our SET_MESSAGE_INTERVAL (accepted or not)."""
         return self.negotiator.on_ack(now, result)
@@ -194,3 +212,66 @@ class StreamRequests:
                     f"{self.negotiator.streams[name].asking_hz:g} Hz"
                 )
         return ""
+
+
+STALE_PERIODS = 3.0
+"""The stale timeout is at least this many periods of the negotiated pose rate."""
+
+
+@dataclass(frozen=True)
+class PoseRate:
+    """The control loop's rate and the stale timeout, from the negotiated pose rate (pure).
+
+    ``configured_hz`` is ``control.rate_hz``; ``follows`` is False for the on_state schedule
+    (it steps on each pose pair: its rate is the vehicle's already); ``min_hz`` is the
+    minimum pose rate (below it the service does not track, and the loop keeps its rate)."""
+
+    configured_hz: float
+    base_stale_s: float
+    follows: bool
+    min_hz: float
+
+    def stale_timeout_s(self, planned_hz: float | None) -> float:
+        """``safety.stale_timeout_s``, or 3 periods of the negotiated pose rate when that is
+        longer: a pose stream the autopilot holds at a lower rate is not stale between
+        two of its messages (no flapping on a rate we asked for and did not get)."""
+        base = self.base_stale_s
+        return (
+            base if planned_hz is None or planned_hz <= 0 else max(base, STALE_PERIODS / planned_hz)
+        )
+
+    def follow(self, settled_hz: float | None, current_hz: float) -> tuple[float | None, str]:
+        """(new loop rate or None, what to tell the operator). Fixed schedule: run at the rate
+        the pose streams are accepted *and* delivered at when that is below
+        ``control.rate_hz`` (a 40 Hz pose stepped at 50 Hz steps on the same pose twice in 4
+        of 5 ticks), never above it. Only a settled rate moves it (never one asked for and
+        not got)."""
+        if not self.follows or settled_hz is None or settled_hz < self.min_hz:
+            return None, ""
+        hz = min(self.configured_hz, settled_hz)
+        if abs(hz - current_hz) < 1e-9:
+            return None, ""
+        if hz < self.configured_hz:
+            ours = f"control.rate_hz {self.configured_hz:g}"
+            return hz, f"control loop at {hz:g} Hz, the pose rate ({ours})"
+        return hz, f"control loop back at {hz:g} Hz (control.rate_hz)"
+
+
+def streams_for(cfg: ServiceConfig, feedback: Any) -> tuple[StreamRequests, PoseRate]:
+    """The streams a configuration needs (the pose pair at ``link.stream_hz``, ``feedback``'s
+    message at ``link.feedback_hz``) and its :class:`PoseRate`."""
+    link, on_state = cfg.link, cfg.control.schedule == "on_state"
+    fb_hz = link.feedback_hz
+    streams = StreamRequests(
+        link.stream_hz,
+        Wanted(feedback.mtype, feedback.msgid, fb_hz) if fb_hz > 0 else None,
+        # on_state (lockstep): the vehicle steps when we do, its rate is ours: no minimum
+        min_hz=0.0 if on_state else min(link.min_stream_hz, link.stream_hz),
+    )
+    rate = PoseRate(
+        configured_hz=cfg.control.rate_hz,
+        base_stale_s=cfg.safety.stale_timeout_s,
+        follows=not on_state,
+        min_hz=streams.negotiator.min_hz,
+    )
+    return streams, rate

@@ -817,7 +817,7 @@ def test_a_signing_vehicle_and_an_unsigned_service_says_so_instead_of_just_disar
 
 def test_a_signing_service_and_an_unsigned_vehicle_names_the_rejected_packets() -> None:
     run = make(config(link={"signing_key_file": "key.bin"}))
-    run.core.unsigned_rejected = lambda: 42  # what the endpoint's signature check refused
+    run.core.diagnosis.unsigned_rejected = lambda: 42  # what the endpoint's signature check refused
     drive(run, Script(silent=lambda t: True), 0.0, 1.0)
     reason = run.core.safety.reason
     assert "no HEARTBEAT from sysid 1" in reason

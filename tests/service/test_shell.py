@@ -23,8 +23,10 @@ from asvpilot.runlog import (
     TlogWriter,
     summary_metrics,
 )
+from asvpilot.service.core import CoreOutput
 from asvpilot.service.runner import Service
 from asvpilot.service.safety import ServiceState
+from asvpilot.service.scheduler import DeadlineGrid, DeadlineScheduler
 
 from .virtual import Script, config
 
@@ -286,3 +288,27 @@ def test_a_lost_link_stops_the_service_with_exit_code_4() -> None:
     lost("/dev/ttyUSB0: read failed: Input/output error")
     assert loop.svc.exit_code == 4 and loop.svc.stop_event.is_set()
     assert any("link lost" in line and "exit 4" in line for line in logs)
+
+
+def test_the_tick_grid_follows_the_rate_the_core_settles_on() -> None:
+    loop = Loop(cfg=config(log={"run_dir": None}, control={"phase_lock": True}))
+    svc = loop.svc
+    svc.scheduler = DeadlineScheduler(50.0, lambda _now, _missed: None, method="sleep")
+    svc.scheduler.grid.start(0.0)
+    svc._act(CoreOutput(rate_hz=40.0))  # what the core says when it follows a 40 Hz pose
+    svc.scheduler._apply_shift()  # after the tick that said it
+    assert svc.scheduler.period == pytest.approx(0.025)
+    assert svc.scheduler.grid.period == pytest.approx(0.025)
+    assert svc.phase_locked and svc.monitor.phase_locked  # control rate = pose rate again
+
+
+def test_a_new_period_starts_one_new_period_after_now_never_a_double_tick() -> None:
+    grid = DeadlineGrid(0.02)
+    grid.start(0.0)
+    for _ in range(10):
+        grid.advance()
+    grid.rephase(0.005)
+    grid.set_period(0.025, 0.2013)
+    assert grid.deadline() == pytest.approx(0.2263) and grid.pending_shift == 0.0
+    grid.advance()
+    assert grid.deadline() - 0.2263 == pytest.approx(0.025)
