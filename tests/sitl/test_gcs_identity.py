@@ -71,9 +71,9 @@ def test_mavproxy_prints_the_services_statustext_with_no_command_typed(tmp_path:
         )
         seen = io.StringIO()
         child.logfile_read = seen
+        child.expect(r"Detected vehicle 1:1")  # MAVProxy listens: nothing of ours is lost
         svc = _service(svc_port, 1, 6.0)
         try:
-            child.expect(r"Detected vehicle 1:1")
             # a text longer than 50 characters arrives whole (chunks reassembled)
             child.expect(r"AP: asvpilot ready: vehicle heartbeat and pose received; \w")
             child.expect(r"AP: asvpilot tracking: vehicle armed and ready")
@@ -108,9 +108,9 @@ def test_a_default_mavproxy_locks_on_the_autopilot_component_and_drops_the_servi
         )
         seen = io.StringIO()
         child.logfile_read = seen
+        child.expect(r"online system 1")  # locked on 1:1 before the service says anything
         svc = _service(svc_port, 1, 8.0)
         try:
-            child.expect(r"online system 1")
             wait_for_line(svc, "state ready -> tracking", 30.0)
             child.expect(pexpect.TIMEOUT, timeout=1.0)  # what MAVProxy printed so far
             before = seen.getvalue()
