@@ -40,12 +40,12 @@ from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from asvpilot.service import messages
 from asvpilot.service.arming import StartupCommands
 from asvpilot.service.config import ServiceConfig
 from asvpilot.service.diagnosis import Diagnosis
 from asvpilot.service.facts import policy_inputs
 from asvpilot.service.feedback import feedback_for
+from asvpilot.service.housekeeping import Housekeeping
 from asvpilot.service.reporting import Announcer
 from asvpilot.service.safety import (
     EXIT_NO_VEHICLE,
@@ -121,39 +121,6 @@ class Conflict:
         return "conflicting pose sources: vehicle clock goes back and forth"
 
 
-class Periodic:
-    """Our HEARTBEAT at ``link.heartbeat_hz``; NAMED_VALUE_FLOAT telemetry while tracking."""
-
-    def __init__(self, cfg: ServiceConfig, started: float) -> None:
-        self.heartbeat_period = 1.0 / cfg.link.heartbeat_hz
-        self.telemetry_hz = cfg.log.telemetry_hz
-        self.started = started
-        self.next_heartbeat = started
-        self.next_telemetry = started
-
-    def heartbeat(self, now: float) -> list[Any]:
-        if now < self.next_heartbeat:
-            return []
-        self.next_heartbeat = now + self.heartbeat_period
-        return [messages.heartbeat()]
-
-    def telemetry(self, now: float, tracking: bool, rep: Any) -> list[Any]:
-        """trk_err (error norm (41)) and W_norm at ``log.telemetry_hz``, from ``rep``."""
-        hz = self.telemetry_hz
-        if hz <= 0 or now < self.next_telemetry or not tracking:
-            return []
-        self.next_telemetry = now + 1.0 / hz
-        if rep is None:
-            return []
-        e = rep.e_eta
-        ms = int((now - self.started) * 1000)
-        err = math.sqrt(e[0] ** 2 + e[1] ** 2 + e[2] ** 2)
-        return [
-            messages.named_value_float(ms, b"trk_err", err),
-            messages.named_value_float(ms, b"W_norm", rep.w_norm),
-        ]
-
-
 class BridgeCore:
     """The synchronous bridge between one vehicle and the tracking controller.
 
@@ -202,11 +169,10 @@ class BridgeCore:
         self.startup = StartupCommands(self.commands, arm_timeout_s=s.arm_timeout_s, log=self._log)
         # what shows that the vehicle applies our setpoints depends on the message (feedback.py)
         self.feedback = feedback_for(cfg.encoder.type, cfg.encoder.rc_channels, s.ignored_timeout_s)
-        self.streams, self.pose_rate = streams_for(cfg, self.feedback)
+        self.streams, pose_rate = streams_for(cfg, self.feedback)
         self.phase = PhaseEstimator()
         self.fault = HeldFault()
         self.conflict = Conflict()
-        self.periodic = Periodic(cfg, started)
         self.link_hint = (
             f"no HEARTBEAT from sysid {cfg.link.vehicle_sysid} on {link_name or cfg.link.connect}"
             " - is the "
@@ -216,6 +182,14 @@ class BridgeCore:
             our_sysid=cfg.link.sysid,
             we_sign=cfg.link.signing_key_file is not None,
             checks_gcs_sysid=cfg.encoder.type in ("rc_override", "manual_control"),
+        )
+        self.chores = Housekeeping(
+            cfg,
+            started=started,
+            streams=self.streams,
+            pose_rate=pose_rate,
+            commands=self.commands,
+            diagnosis=self.diagnosis,
         )
         self.stop: int | None = None
         """Set once the core asked to stop (the exit code)."""
@@ -368,40 +342,26 @@ class BridgeCore:
             self._housekeeping(now)
             self._step(now, from_tick=True)
             tr = self.tracker
-            self._out.messages += self.periodic.telemetry(now, self.safety.tracking, tr.last_report)
+            telemetry = self.chores.periodic.telemetry(now, self.safety.tracking, tr.last_report)
+            self._out.messages += telemetry
         except Exception as exc:  # the guard
             self._guard(now, f"{type(exc).__name__}: {exc}")
         return self._drain()
 
     def _housekeeping(self, now: float) -> None:
-        self._out.messages += self.periodic.heartbeat(now)
-        if self.vehicle.seen:
-            link = self.cfg.link
-            self._out.messages += self.diagnosis.requests(
-                now, (link.vehicle_sysid, link.vehicle_compid)
-            )
-            request, notices = self.streams.request(now, self.commands)
-            for text in notices:  # each once: a rate the autopilot refused, a stream too slow
-                self.voice.notice(text)
-            self._follow_pose_rate()
-            if request is not None:
-                self._send(request)
-        self.commands.expire(now)
-
-    def _follow_pose_rate(self) -> None:
-        """Fixed schedule: the loop runs at the pose streams' settled rate
-        (:meth:`PoseRate.follow`); each change is told once and goes to the shell."""
-        hz, text = self.pose_rate.follow(self.streams.settled_hz(), self.control_hz())
-        if hz is None:
-            return
-        self.tracker.set_rate(hz)
-        self._out.rate_hz = hz
-        self.voice.notice(text)
+        seen = self.vehicle.seen
+        done = self.chores.run(now, vehicle_seen=seen, control_hz=self.control_hz())
+        self._out.messages += done.messages
+        for text in done.notices:
+            self.voice.notice(text)
+        if done.rate_hz is not None:  # the shell's tick grid follows (CoreOutput.rate_hz)
+            self.tracker.set_rate(done.rate_hz)
+            self._out.rate_hz = done.rate_hz
 
     # ------------------------------------------------------------------ safety
     def stale_timeout_s(self) -> float:
         """The stale timeout at the negotiated pose rate (:meth:`PoseRate.stale_timeout_s`)."""
-        return self.pose_rate.stale_timeout_s(self.streams.planned_hz())
+        return self.chores.pose_rate.stale_timeout_s(self.streams.planned_hz())
 
     def inputs(self, now: float) -> PolicyInputs:
         """The facts the policy decides on, at ``now`` (:mod:`asvpilot.service.facts`)."""
