@@ -30,7 +30,7 @@ from rich.console import Console
 from rich.live import Live
 
 from asvpilot.service.dashboard import DashboardProcess, render
-from asvpilot.service.runner import Snapshot
+from asvpilot.service.report import ControlView, LinkView, LoopView, Snapshot, VehicleView
 from asvpilot.service.scheduler import DeadlineScheduler
 
 RATE_HZ = 50.0
@@ -43,30 +43,35 @@ def sample_snapshot(k: int) -> Snapshot:
     return Snapshot(
         state="tracking",
         reason="vehicle armed and ready",
-        link="udpin:127.0.0.1:14550",
-        rates={"LOCAL_POSITION_NED": 50.0, "ATTITUDE": 50.0, "HEARTBEAT": 1.0},
-        ages={"LOCAL_POSITION_NED": 0.01, "ATTITUDE": 0.01, "HEARTBEAT": 0.4},
-        rx_packets=1000 + k,
-        rx_malformed=0,
-        rx_lost=0,
-        rejected={"foreign sysid": 3},
-        armed=True,
-        mode=0,
-        eta=(7.6 + x, 6.4 - x, -0.88),
-        ref=(7.66, 6.42, -0.87),
-        err=(-0.016, 0.017, -0.013),
-        tau_cmd=(1.74, 0.06, 0.03),
-        tau_norm=(0.22, 0.01, 0.01),
-        tau_sat=(False, False, False),
-        w_norm=2.23,
-        loop_hz=50.0,
-        late_p50_ms=0.1,
-        late_p99_ms=0.3,
-        missed=0,
-        latency_p50_ms=1.1,
-        latency_p99_ms=2.0,
-        tracking_s=17.5 + x,
-        steps=874 + k,
+        link=LinkView(
+            url="udpin:127.0.0.1:14550",
+            rates={"LOCAL_POSITION_NED": 50.0, "ATTITUDE": 50.0, "HEARTBEAT": 1.0},
+            ages={"LOCAL_POSITION_NED": 0.01, "ATTITUDE": 0.01, "HEARTBEAT": 0.4},
+            rx_packets=1000 + k,
+            rx_malformed=0,
+            rx_lost=0,
+            rejected={"foreign sysid": 3},
+        ),
+        vehicle=VehicleView(armed=True, mode=0),
+        control=ControlView(
+            eta=(7.6 + x, 6.4 - x, -0.88),
+            ref=(7.66, 6.42, -0.87),
+            err=(-0.016, 0.017, -0.013),
+            tau_cmd=(1.74, 0.06, 0.03),
+            tau_norm=(0.22, 0.01, 0.01),
+            tau_sat=(False, False, False),
+            w_norm=2.23,
+            tracking_s=17.5 + x,
+            steps=874 + k,
+        ),
+        loop=LoopView(
+            loop_hz=50.0,
+            late_p50_ms=0.1,
+            late_p99_ms=0.3,
+            missed=0,
+            latency_p50_ms=1.1,
+            latency_p99_ms=2.0,
+        ),
     )
 
 

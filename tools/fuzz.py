@@ -199,7 +199,7 @@ def fuzz(n: int, seed: int = 1) -> dict[str, Any]:
         "service": {
             "rx_packets": svc.codec.counters.rx_packets,
             "malformed": svc.codec.counters.rx_malformed,
-            "rejected": sum(svc.snapshot().rejected.values()),
+            "rejected": sum(svc.snapshot().link.rejected.values()),
             "handler_errors": svc.core.fault.count,
         },
         "sitl": {

@@ -64,11 +64,12 @@ _STATE_STYLE = {
 def encode_frame(s: Snapshot) -> bytes:
     """One snapshot as a JSON line short enough for an atomic pipe write."""
     d = dataclasses.asdict(s)
-    top = sorted(s.rejected.items(), key=lambda kv: -kv[1])[:6]
-    d["rejected"] = {k[:60]: v for k, v in top}
-    d["rejected_total"] = sum(s.rejected.values())
+    top = sorted(s.link.rejected.items(), key=lambda kv: -kv[1])[:6]
+    d["link"]["rejected"] = {k[:60]: v for k, v in top}
+    d["rejected_total"] = sum(s.link.rejected.values())
     d["reason"] = s.reason[:200]
-    d["link"] = s.link[:120]
+    d["link"]["url"] = s.link.url[:120]
+    d["link"]["last_text"] = s.link.last_text[:120]
     line = (json.dumps({"frame": d}) + "\n").encode()
     if len(line) > PIPE_ATOMIC:  # cannot happen with the caps above; never send a torn line
         raise ValueError(f"dashboard frame of {len(line)} bytes")
@@ -93,12 +94,14 @@ def decode_line(line: bytes) -> tuple[str, Any]:
     frame = obj.get("frame")
     if isinstance(frame, dict):
         total = frame.pop("rejected_total", None)
-        names = {f.name for f in dataclasses.fields(Snapshot)}
         try:
-            snap = Snapshot(**{k: v for k, v in frame.items() if k in names})
-        except TypeError:
+            snap = Snapshot.from_dict(frame)
+        except (TypeError, AttributeError):
             return "bad", None
-        return "frame", (snap, total if isinstance(total, int) else sum(snap.rejected.values()))
+        return "frame", (
+            snap,
+            total if isinstance(total, int) else sum(snap.link.rejected.values()),
+        )
     return "bad", None
 
 
@@ -111,9 +114,13 @@ def _f(x: float | None, spec: str = ".3f") -> str:
 
 def _ned_error(s: Snapshot) -> tuple[float, float, float] | None:
     """eta - eta_d with the heading wrapped: the run CSV's e_x, e_y, e_psi."""
-    if s.eta is None or s.ref is None:
+    if s.control.eta is None or s.control.ref is None:
         return None
-    return (s.eta[0] - s.ref[0], s.eta[1] - s.ref[1], wrap_pi(s.eta[2] - s.ref[2]))
+    return (
+        s.control.eta[0] - s.control.ref[0],
+        s.control.eta[1] - s.control.ref[1],
+        wrap_pi(s.control.eta[2] - s.control.ref[2]),
+    )
 
 
 def render(
@@ -131,11 +138,11 @@ def render(
     """
     wide = width >= 100
     tall = height >= 30
-    rej_total = sum(s.rejected.values()) if rejected_total is None else rejected_total
+    rej_total = sum(s.link.rejected.values()) if rejected_total is None else rejected_total
 
     state = Text(s.state.upper(), style=_STATE_STYLE.get(s.state, ""))
-    right = f"tracking {s.tracking_s:7.1f} s"
-    steps = f"steps {s.steps}  ||W|| {s.w_norm:.3f}"
+    right = f"tracking {s.control.tracking_s:7.1f} s"
+    steps = f"steps {s.control.steps}  ||W|| {s.control.w_norm:.3f}"
     head = Table.grid(expand=True, padding=(0, 2))
     head.add_column(no_wrap=True, overflow="ellipsis", ratio=1)
     head.add_column(justify="right", no_wrap=True, min_width=max(len(right), len(steps)))
@@ -144,7 +151,9 @@ def render(
     room = width - 4 - max(len(right), len(steps)) - 2 - len(state) - 2
     long_reason = len(s.reason) > room
     head.add_row(state if long_reason else state + Text("  ") + Text(s.reason), right)
-    vehicle = Text(f"vehicle {'ARMED' if s.armed else 'disarmed'}, {rover_mode_name(s.mode)}")
+    vehicle = Text(
+        f"vehicle {'ARMED' if s.vehicle.armed else 'disarmed'}, {rover_mode_name(s.vehicle.mode)}"
+    )
     reason_lines: list[RenderableType] = []
     if long_reason:
         wrapped = textwrap.wrap(s.reason, width - 4, break_on_hyphens=False)
@@ -159,11 +168,13 @@ def render(
     head_parts: list[RenderableType] = [head, *reason_lines, tail]
 
     def rate(m: str, short: str) -> str:
-        return f"{short} {_f(s.rates.get(m, 0.0), '5.1f')} Hz {_f(s.ages.get(m), '5.2f')} s"
+        return (
+            f"{short} {_f(s.link.rates.get(m, 0.0), '5.1f')} Hz {_f(s.link.ages.get(m), '5.2f')} s"
+        )
 
-    text = getattr(s, "rx_text", 0)
+    ln = s.link
     counters = (
-        f"rx {s.rx_packets}  malformed {s.rx_malformed}  text {text}  lost {s.rx_lost}  "
+        f"rx {ln.rx_packets}  malformed {ln.rx_malformed}  text {ln.rx_text}  lost {ln.rx_lost}  "
         f"rejected {rej_total}"
     )
     link = Table.grid(padding=(0, 2))
@@ -173,7 +184,9 @@ def render(
         link.add_column(justify="right", no_wrap=True)
         link.add_row("[bold]link[/]", "rate Hz", "age s")
         for m in ("LOCAL_POSITION_NED", "ATTITUDE", "HEARTBEAT"):
-            link.add_row(Text(m), _f(s.rates.get(m, 0.0), ".1f"), _f(s.ages.get(m), ".2f"))
+            link.add_row(
+                Text(m), _f(s.link.rates.get(m, 0.0), ".1f"), _f(s.link.ages.get(m), ".2f")
+            )
         link.add_row(Text(counters), "", "")
     else:
         link.add_column(no_wrap=True, overflow="ellipsis")
@@ -194,25 +207,27 @@ def render(
     ned.add_row(
         "[bold]NED frame[/]", *(Text(u) for u in ("north x [m]", "east y [m]", "yaw psi [rad]"))
     )
-    ned.add_row("pose", *(_f(x) for x in (s.eta or (None, None, None))))
-    ned.add_row("reference", *(_f(x) for x in (s.ref or (None, None, None))))
+    ned.add_row("pose", *(_f(x) for x in (s.control.eta or (None, None, None))))
+    ned.add_row("reference", *(_f(x) for x in (s.control.ref or (None, None, None))))
     ned.add_row("error eta - eta_d", *(_f(x) for x in (_ned_error(s) or (None, None, None))))
     if tall:
-        ned.add_row("[dim]body error e (5)[/]", *(_f(x) for x in (s.err or (None, None, None))))
+        ned.add_row(
+            "[dim]body error e (5)[/]", *(_f(x) for x in (s.control.err or (None, None, None)))
+        )
     ned.add_row("[bold]body frame[/]", *(Text(u) for u in ("surge [N]", "sway [N]", "yaw [N m]")))
-    ned.add_row("tau commanded", *(_f(x, "+.2f") for x in s.tau_cmd))
+    ned.add_row("tau commanded", *(_f(x, "+.2f") for x in s.control.tau_cmd))
     ned.add_row(
         "sent (normalised)",
         *(
             f"[red]{x:+.2f} sat[/red]" if sat else f"{x:+.2f}"
-            for x, sat in zip(s.tau_norm, s.tau_sat, strict=True)
+            for x, sat in zip(s.control.tau_norm, s.control.tau_sat, strict=True)
         ),
     )
 
     loop = Text(
-        f"loop {s.loop_hz:5.1f} Hz  late p50/p99 {_f(s.late_p50_ms, '.2f')}/"
-        f"{_f(s.late_p99_ms, '.2f')} ms  missed {s.missed}  pose->cmd "
-        f"{_f(s.latency_p50_ms, '.1f')}/{_f(s.latency_p99_ms, '.1f')} ms",
+        f"loop {s.loop.loop_hz:5.1f} Hz  late p50/p99 {_f(s.loop.late_p50_ms, '.2f')}/"
+        f"{_f(s.loop.late_p99_ms, '.2f')} ms  missed {s.loop.missed}  pose->cmd "
+        f"{_f(s.loop.latency_p50_ms, '.1f')}/{_f(s.loop.latency_p99_ms, '.1f')} ms",
         no_wrap=True,
         overflow="ellipsis",
     )
@@ -225,8 +240,8 @@ def render(
         parts += [cols, loop]
     else:
         parts += [link, ned, loop]
-    if s.rejected:
-        top = sorted(s.rejected.items(), key=lambda kv: -kv[1])
+    if s.link.rejected:
+        top = sorted(s.link.rejected.items(), key=lambda kv: -kv[1])
         if tall:
             rej = Table.grid(padding=(0, 2))
             rej.add_column(no_wrap=True, overflow="ellipsis")
@@ -244,7 +259,7 @@ def render(
                     style="yellow",
                 )
             )
-    title = f"asvpilot  {s.link}"
+    title = f"asvpilot  {s.link.url}"
     return Panel(Group(*parts), title=Text(title[: max(10, width - 6)]), border_style="blue")
 
 

@@ -50,35 +50,51 @@ def test_larger_terminals_show_more() -> None:
 
 
 def test_mode_is_named_and_error_is_the_earth_frame_error() -> None:
+    base = sample_snapshot(0)
     snap = dataclasses.replace(
-        sample_snapshot(0),
-        mode=4,
-        eta=(1.0, 2.0, 3.1),
-        ref=(1.5, 1.25, -3.1),
-        err=(9.0, 9.0, 9.0),  # the body-frame error (5) must not appear in the NED row
+        base,
+        vehicle=dataclasses.replace(base.vehicle, mode=4),
+        control=dataclasses.replace(
+            base.control,
+            eta=(1.0, 2.0, 3.1),
+            ref=(1.5, 1.25, -3.1),
+            err=(9.0, 9.0, 9.0),  # the body-frame error (5) must not appear in the NED row
+        ),
     )
     text = "\n".join(_text(snap, 80, 24))
     assert "HOLD" in text and "mode 4" not in text
     row = next(line for line in text.split("\n") if "error eta - eta_d" in line)
     wrapped = 3.1 - (-3.1) - 2 * math.pi
     assert row.split()[-4:-1] == ["-0.500", "0.750", f"{wrapped:.3f}"]
-    assert "\n".join(_text(dataclasses.replace(snap, mode=42), 80, 24)).count("mode 42") == 1
+    assert (
+        "\n".join(
+            _text(
+                dataclasses.replace(snap, vehicle=dataclasses.replace(snap.vehicle, mode=42)),
+                80,
+                24,
+            )
+        ).count("mode 42")
+        == 1
+    )
 
 
 def test_frame_round_trip_and_the_line_is_always_atomic() -> None:
     snap = sample_snapshot(7)
     kind, (back, total) = decode_line(encode_frame(snap))
     assert kind == "frame" and total == 3
-    assert back.steps == snap.steps and tuple(back.eta) == snap.eta
+    assert back.control.steps == snap.control.steps
+    assert back.control.eta is not None and tuple(back.control.eta) == snap.control.eta
     hostile = dataclasses.replace(
         snap,
         reason="x" * 100_000,
-        rejected={f"reason {i} " + "y" * 500: i for i in range(10_000)},
+        link=dataclasses.replace(
+            snap.link, rejected={f"reason {i} " + "y" * 500: i for i in range(10_000)}
+        ),
     )
     line = encode_frame(hostile)
     assert len(line) <= PIPE_ATOMIC and line.endswith(b"\n")
     kind, (back, total) = decode_line(line)
-    assert kind == "frame" and len(back.rejected) == 6 and total == sum(range(10_000))
+    assert kind == "frame" and len(back.link.rejected) == 6 and total == sum(range(10_000))
     assert decode_line(encode_log("hello")) == ("log", "hello")
     assert decode_line(b"not json\n") == ("bad", None)
     assert decode_line(b'{"frame": {"state": 1}}\n') == ("bad", None)
@@ -150,6 +166,7 @@ def test_a_long_reason_is_shown_whole_on_lines_of_its_own(width: int) -> None:
 
 
 def test_plain_text_on_the_link_is_shown_apart_from_malformed() -> None:
-    snap = dataclasses.replace(sample_snapshot(0), rx_text=4, rx_malformed=0)
+    base = sample_snapshot(0)
+    snap = dataclasses.replace(base, link=dataclasses.replace(base.link, rx_text=4, rx_malformed=0))
     body = "\n".join(_text(snap, 80, 24))
     assert "malformed 0  text 4" in body
