@@ -42,7 +42,8 @@ def test_tune_writes_entries_that_load_and_beat_or_equal_the_presets(tmp_path: P
         assert tr["tuned"]["objective"] <= tr["preset"]["objective"]
         assert tr["tuned"]["objective"] == pytest.approx(e["best_training_objective"], rel=1e-12)
         assert "held_out" in e and e["held_out"]["tuned"]["runs"] == 2 * 2  # samples x grid
-    assert rep["separate_groups"].keys() == {"smc"}  # the batch shares the boundary layer
+    # every gain is a column of the stacked batch controller (K's kernels): no group apart
+    assert rep["separate_groups"] == {}
 
 
 def test_interrupted_study_resumes_to_the_same_result(tmp_path: Path) -> None:

@@ -16,7 +16,7 @@ controllers:
     gains:
       K_P[0]: {range: [1.0, 100.0], log: true}
       K_D[0]: {range: [1.0, 100.0], log: true}
-  - entry: {type: nn, name: nn, profile: as_specified, k: [3.0, 3.0, 0.3], nu_max: [1.0, 0.5, 0.4]}
+  - entry: {type: nn_as_specified, name: nn, k: [3.0, 3.0, 0.3], nu_max: [1.0, 0.5, 0.4]}
     gains:
       k[0]: {range: [0.3, 10.0], log: true}
       K_c[0]: {range: [1.0, 30.0], log: true}

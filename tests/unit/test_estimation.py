@@ -157,7 +157,7 @@ def test_behind_the_estimator_the_nn_boundary_layer_is_widened() -> None:
     nn = load_dataclass(NNConfig, {"type": "nn", "k": [3, 3, 0.3]}, source="t")
     cfg = EstimatorConfig(nn_eps=0.2)
     assert behind_estimator(nn, cfg).eps == 0.2
-    wide = load_dataclass(NNConfig, {"type": "nn", "eps": 0.5, "profile": "default"}, source="t")
+    wide = load_dataclass(NNConfig, {"type": "nn", "eps": 0.5}, source="t")
     assert behind_estimator(wide, cfg).eps == 0.5
 
 

@@ -47,6 +47,7 @@ PAPER_ONLY = {
     "regressor_damping": "linear",
     "regressor_bias": "none",
     "box": "none",
+    "discrete_limit": 0.0,
 }
 
 # Every value of every Literal option of NNConfig, and a config that selects it.
