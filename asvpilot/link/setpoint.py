@@ -1,7 +1,8 @@
 """How a force/moment setpoint travels in MAVLink: the one definition both ends use.
 
-There is no standard force/torque message (see docs/mavlink.md). tau = (X [N], Y [N], N [N m])
-is normalised by configured per-axis maxima into [-1, 1] and carried by one of:
+There is no standard force/torque message (see docs/service.md, "Output encoders").
+tau = (X [N], Y [N], N [N m]) is normalised by configured per-axis maxima into [-1, 1] and
+carried by one of:
 
 ``rc_override``
     RC_CHANNELS_OVERRIDE, PWM = 1500 + 500 u on configured channels (ArduPilot omni boat in

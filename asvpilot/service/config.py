@@ -129,7 +129,8 @@ class EncoderConfig:
     """How tau is put into MAVLink."""
 
     type: Literal["rc_override", "manual_control", "actuator_control"] = param(
-        "rc_override", doc="output message (docs/mavlink.md); rc_override needs MANUAL mode"
+        "rc_override",
+        doc="output message (docs/service.md, Output encoders); rc_override needs MANUAL mode",
     )
     force_max: tuple[float, float, float] = param(
         (8.0, 4.0, 2.5), unit="N, N, N m", doc="force at normalised command 1 per axis"

@@ -1,4 +1,6 @@
-"""Output encoders: tau [N, N, N m] -> one MAVLink setpoint message (docs/mavlink.md).
+"""Output encoders: tau [N, N, N m] -> one MAVLink setpoint message.
+
+The table of encoders and who accepts them: docs/service.md, "Output encoders".
 
 tau is normalised by the configured per-axis maxima and saturated to [-1, 1]
 (:func:`asvpilot.link.setpoint.normalise`); a non-finite component becomes 0 there, and the

@@ -7,7 +7,7 @@ setup_omni / output / output_omni / get_scaled_throttle / slew_limit_throttle), 
 1. pilot input: throttle, steering and lateral in [-1, 1] (RC or MANUAL_CONTROL). With
    ``PILOT_STEER_TYPE`` 0 (default) or 2 the steering is negated while the throttle input is
    negative, and negated again when the slew-limited throttle has the other sign than the input
-   (the reverse-steering trap of docs/mavlink.md; 3 leaves steering alone);
+   (the reverse-steering trap, docs/ardupilot.md; 3 leaves steering alone);
 2. ``MOT_SLEWRATE`` [%/s, default 100, 0 = off] limits the *throttle* change (not steering or
    lateral) to ``slewrate * dt`` percent per loop; ``MOT_THR_MAX`` [%] bounds it;
 3. omni mix: motor i gets ``throttle * f_t[i] + steering * f_s[i] + lateral * f_l[i]``; if the
