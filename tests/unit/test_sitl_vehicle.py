@@ -140,8 +140,9 @@ def test_actuator_control_slots() -> None:
     assert v.tau() == pytest.approx((2.0, -2.0, 2.5))
 
 
-def test_failsafe_after_timeout_and_recovery() -> None:
-    v, link, cap, gcs = _vehicle(RC_OVERRIDE_TIME=0.5, FS_ACTION=1)
+@pytest.mark.parametrize("action", [1, 2])  # ArduPilot Rover: 1 RTL, 2 Hold (the SITL holds)
+def test_failsafe_after_timeout_and_recovery(action: int) -> None:
+    v, link, cap, gcs = _vehicle(RC_OVERRIDE_TIME=0.5, FS_ACTION=action)
     _arm(v, link, gcs)
     sp = mavlink.MAVLink_rc_channels_override_message(1, 1, IGN, IGN, 1800, IGN, IGN, IGN, IGN, IGN)
     _deliver(v, link, gcs, sp, t=10.0)
@@ -149,7 +150,7 @@ def test_failsafe_after_timeout_and_recovery() -> None:
     assert not v.in_failsafe and v.tau()[0] > 0
     v.tick(10.6)
     assert v.in_failsafe and v.tau() == (0.0, 0.0, 0.0) and v.counters.failsafes == 1
-    assert v.mode == MODE_HOLD  # FS_ACTION = 1
+    assert v.mode == MODE_HOLD  # FS_ACTION >= 1
     texts = [m.text for m in cap.messages() if m.get_type() == "STATUSTEXT"]
     assert any("Failsafe: no setpoint for 0.5 s" in t for t in texts)
 

@@ -50,7 +50,13 @@ SPECS = (
     ParamSpec("ASV_ACT_SURGE", 0, 7, True, doc="SET_ACTUATOR_CONTROL_TARGET slot of surge"),
     ParamSpec("ASV_ACT_SWAY", 0, 7, True, doc="SET_ACTUATOR_CONTROL_TARGET slot of sway"),
     ParamSpec("ASV_ACT_YAW", 0, 7, True, doc="SET_ACTUATOR_CONTROL_TARGET slot of yaw"),
-    ParamSpec("FS_ACTION", 0, 1, True, doc="setpoint timeout: 0 zero force, 1 also HOLD"),
+    ParamSpec(
+        "FS_ACTION",
+        0,
+        4,
+        True,
+        doc="setpoint timeout: 0 zero force; 1-4 (RTL, Hold, SmartRTL) also HOLD",
+    ),
     ParamSpec("FS_GCS_ENABLE", 0, 1, True, doc="1: failsafe on GCS heartbeat loss"),
     ParamSpec("FS_GCS_TIMEOUT", 0.5, 120.0, doc="GCS heartbeat timeout [s]"),
 )
@@ -113,7 +119,7 @@ class ParamTable:
             "ASV_ACT_SURGE": cfg.actuator_slots.surge,
             "ASV_ACT_SWAY": cfg.actuator_slots.sway,
             "ASV_ACT_YAW": cfg.actuator_slots.yaw,
-            "FS_ACTION": 1 if cfg.failsafe_hold else 0,
+            "FS_ACTION": 2 if cfg.failsafe_hold else 0,  # ArduPilot Rover: 2 = Hold
             "FS_GCS_ENABLE": 1 if cfg.gcs_failsafe else 0,
             "FS_GCS_TIMEOUT": cfg.gcs_timeout_s,
         }

@@ -59,7 +59,7 @@ class Setpoints:
     notify : callable
         ``notify(text, severity)``: a STATUSTEXT and a log line.
     hold : callable
-        Switch to HOLD (FS_ACTION = 1).
+        Switch to HOLD (FS_ACTION >= 1: the SITL has no RTL, every action holds).
     """
 
     def __init__(
