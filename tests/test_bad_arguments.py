@@ -102,6 +102,7 @@ def test_an_unreachable_dask_scheduler_is_one_line(tmp_path: Path) -> None:
          "--scheduler", f"tcp://127.0.0.1:{port}", "--quiet"],
         cwd=ROOT, capture_output=True, text=True, timeout=120, check=False,
     )  # fmt: skip
-    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
+    # exit 3: the scheduler is unreachable (docs/sweep.md), not a bad option
+    assert proc.returncode == 3 and "Traceback" not in proc.stderr, proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and f"127.0.0.1:{port}" in lines[0]  # names the address

@@ -302,7 +302,14 @@ def _iter_tasks(
         return
     distributed: Any = importlib.import_module("distributed")
     topic = f"asvpilot-sweep-{spec.fingerprint}-{time.time_ns()}"
-    ex.client.subscribe_topic(topic, lambda ev: prog.update(ev[1]["cid"], ev[1]["fraction"]))
+
+    def on_event(ev: Any) -> None:
+        # every worker event moves the progress at once (the 0.25 s poll alone would show the
+        # first movement only where the run already is, however far that is)
+        prog.update(ev[1]["cid"], ev[1]["fraction"])
+        tick()
+
+    ex.client.subscribe_topic(topic, on_event)
     spec_f = ex.client.scatter(spec, broadcast=True)
     pending = iter(todo)
     futs: dict[Any, str] = {}
