@@ -130,8 +130,6 @@ class Ctx:
         raise ConfigError(self.source, self.key, expected, got)
 
 
-_Ctx = Ctx  # the former private name (asvpilot_sim.sweep, asvpilot.service.config use it)
-
 MAX_CONFIG_BYTES = 1 << 20
 """Largest configuration file accepted [bytes]; ours are a few KB."""
 MAX_YAML_DEPTH = 64
@@ -573,7 +571,7 @@ def _field_class(cls: Any, name: str) -> Any:
     return tp if dataclasses.is_dataclass(tp) else None
 
 
-def _patch(node: Any, obj: Any, cls: Any, tokens: list[str], value: Any, ctx: _Ctx) -> None:
+def _patch(node: Any, obj: Any, cls: Any, tokens: list[str], value: Any, ctx: Ctx) -> None:
     """Write ``value`` at ``tokens`` into the raw ``node``, walking the loaded ``obj`` (or,
     where the file has nothing, the class ``cls``) beside it to check every key."""
     tok, rest = tokens[0], tokens[1:]
@@ -649,7 +647,7 @@ def patched_raw(
     """The raw mapping :func:`load_with_overrides` loads (``loaded``: ``data`` loaded), to
     write it out as a file."""
     patched: Any = copy.deepcopy(data) if data is not None else {}
-    ctx = _Ctx(source, key)
+    ctx = Ctx(source, key)
     for path, value in overrides.items():
         try:
             tokens = split_key(path)

@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from asvpilot.allocation import AllocationConfig, Cybership2ThrustersConfig
-from asvpilot.config import _Ctx, load_dataclass, load_yaml_file, param
+from asvpilot.config import Ctx, load_dataclass, load_yaml_file, param
 from asvpilot.control.factory import ControllerConfig, NNConfig
 from asvpilot.control.underactuated_factory import controller_axes
 from asvpilot.hulls import FULL, check_axes, parse_axes
@@ -18,7 +18,7 @@ from asvpilot.trajectory import CircleConfig, TrajectoryConfig
 __all__ = ["ServiceConfig", "load_service_config"]
 
 
-def _url(value: Any, ctx: _Ctx) -> str:
+def _url(value: Any, ctx: Ctx) -> str:
     if not isinstance(value, str):
         ctx.fail("a connection string such as udp:127.0.0.1:14550", value)
     try:

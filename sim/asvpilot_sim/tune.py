@@ -41,7 +41,7 @@ import yaml
 
 from asvpilot.config import (
     ConfigError,
-    _Ctx,
+    Ctx,
     load_dataclass,
     load_with_overrides,
     load_yaml_file,
@@ -79,7 +79,7 @@ class Gain:
         return min(1.0, max(0.0, z))
 
 
-def _gains(value: Any, ctx: _Ctx) -> tuple[Gain, ...]:
+def _gains(value: Any, ctx: Ctx) -> tuple[Gain, ...]:
     if not isinstance(value, dict) or not value:
         ctx.fail("a mapping of controller key to {range: [lo, hi], log: true|false}")
     out = []

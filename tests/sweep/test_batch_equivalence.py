@@ -264,10 +264,10 @@ def test_vessels_that_cannot_share_a_batch_are_refused() -> None:
 
 def test_shipped_sweep_controllers_equal_scalar_on_sampled_plants() -> None:
     """The robustness sweep's controllers on two of its sampled scenarios, cut to 1 s."""
-    from asvpilot_sim.sweep import _chunk_payload, plan_sweep
+    from asvpilot_sim.sweep import chunk_inputs, plan_sweep
 
     plan = plan_sweep(SCENARIOS.parent / "sweeps" / "robustness.yaml", n=2)
-    scen, ctls, _ = _chunk_payload(plan, 0, 2)
+    scen, ctls, _ = chunk_inputs(plan, 0, 2)
     scen = [dataclasses.replace(s, duration=1.0) for s in scen]
     assert {c.name for c in ctls} == {"nn", "nn_default", "smc", "pid_tuned"}
     res = run_batch(scen, ctls, trace=range(len(scen)))

@@ -44,6 +44,3 @@ def chunk_inputs(spec: SweepSpec, a: int, b: int) -> tuple[list, list, list]:  #
             ctls.append(cs[j])  # type: ignore[index]
             runs.append(run)
     return scen, ctls, runs
-
-
-_chunk_payload = chunk_inputs  # the name tests/sweep/test_batch_equivalence.py imports

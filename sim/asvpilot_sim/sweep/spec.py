@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from asvpilot.config import _Ctx, load_dataclass, load_yaml_file, param, split_key
+from asvpilot.config import Ctx, load_dataclass, load_yaml_file, param, split_key
 from asvpilot.control.factory import ControllerConfig
 from asvpilot_sim.scenario import ScenarioConfig
 
@@ -75,7 +75,7 @@ def _number(x: Any) -> bool:
     return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
 
 
-def _parameters(value: Any, ctx: _Ctx) -> tuple[Distribution, ...]:
+def _parameters(value: Any, ctx: Ctx) -> tuple[Distribution, ...]:
     if not isinstance(value, dict) or not value:
         ctx.fail("a mapping of scenario key to distribution ({uniform|normal|choice|grid: ...})")
     out = []
@@ -108,7 +108,7 @@ def _parameters(value: Any, ctx: _Ctx) -> tuple[Distribution, ...]:
     return tuple(out)
 
 
-def check_key(key: str, ctx: _Ctx) -> None:
+def check_key(key: str, ctx: Ctx) -> None:
     """A parameter key: derived, ``controllers.NAME.FIELD...`` or a scenario key path that
     may vary between the runs of a batch (the key's existence is checked when planning)."""
     if key in DERIVED:
