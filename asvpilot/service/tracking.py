@@ -6,16 +6,22 @@ Every entry to TRACKING opens a **segment** (:class:`Segments`): the CSV's ``seg
 - :class:`WallClock` (fixed schedule): trajectory time is the receive-time clock since the
   segment started; dt is the measured time since the previous step.
 - :class:`VehicleClock` (on_state schedule): trajectory time and dt come from the vehicle's
-  ``time_boot_ms``; over a gap the trajectory clock skips the gap too.
+  ``time_boot_ms``. Over a jump of that clock (the stamps ran ahead of our receive clock by
+  more than :data:`~asvpilot.service.vehicle_state.JUMP_MS`) the trajectory clock skips the
+  jump; over a hole in the stream (the stamps and the receive clock moved on together: the
+  vehicle went on) it does not: the reference is where the vehicle's time says.
 
 Either way dt is bounded: a step longer than ``control.max_gap_periods`` periods is a stale
 state: no step over it (no learning, no integration), a neutral setpoint, ``gaps`` counted.
+Behind the estimator, the filter predicts over a hole no longer than
+``safety.stale_timeout_s`` with the force that was held and takes the new pose; after a
+jump, or a longer gap, it starts again.
 
 The pipeline is the offline runner's (:func:`asvpilot_sim.scenario.run_controller`): the
 trajectory through the reference model (``control.reference``), and, when
 ``control.estimator`` says so (:func:`asvpilot.estimation.estimating`), the state from MAVLink
 through the Kalman filter before the controller, which predicts with the force the encoder
-actually sent. The filter starts again on every segment and after every gap, and it never
+actually sent. The filter starts again on every segment and after a jump or a long gap, and it never
 stands in for a measurement: staleness is judged on the poses received
 (:class:`~asvpilot.service.vehicle_state.VehicleState`), a stale or missing pose is a neutral
 setpoint whatever the filter could predict.
@@ -39,7 +45,7 @@ from asvpilot.runlog import RunningMetrics, run_row
 from asvpilot.service.config import ServiceConfig
 from asvpilot.service.encoder import Encoder
 from asvpilot.service.scheduler import LatencyStats
-from asvpilot.service.vehicle_state import VehicleState
+from asvpilot.service.vehicle_state import JUMP_MS, VehicleState
 from asvpilot.trajectory import Trajectory, Transformed, build_trajectory
 
 __all__ = ["Segments", "Step", "Tracker", "VehicleClock", "WallClock"]
@@ -55,6 +61,8 @@ class WallClock:
     """Fixed schedule: trajectory time from our clock (receive times)."""
 
     on_state = False
+    jumped = False
+    """Never: the receive clock does not jump."""
 
     def __init__(self, period: float) -> None:
         self.period = period
@@ -86,6 +94,9 @@ class VehicleClock:
         self.period = period
         self.ms0 = 0
         self.last_ms: int | None = None
+        self.last_rx = 0.0
+        self.jumped = False
+        """The last gap was a jump of the vehicle's clock (skipped), not a hole."""
 
     def start(self, _now: float, time_ms: int) -> None:
         self.ms0 = time_ms
@@ -96,11 +107,20 @@ class VehicleClock:
     def on_reboot(self) -> None:
         self.last_ms = None
 
-    def advance(self, _now: float, time_ms: int, gap_max: float) -> tuple[float, float]:
+    def advance(self, now: float, time_ms: int, gap_max: float) -> tuple[float, float]:
+        """(dt, trajectory time) of a step on the pose stamped ``time_ms`` received ``now``."""
         dt = self.period if self.last_ms is None else (time_ms - self.last_ms) / 1000.0
-        if dt > gap_max:  # the trajectory clock does not run over the gap either
-            self.ms0 += round((dt - self.period) * 1000.0)
+        self.jumped = False
+        if dt > gap_max and self.last_ms is not None:
+            # what the stamps moved on by beyond what our receive clock saw pass: a jump of
+            # the vehicle's clock (skipped). A hole (the vehicle went on, its messages did not
+            # come) moves both clocks: the trajectory runs over it, as the vehicle did.
+            ahead = dt - max(now - self.last_rx, self.period)
+            if ahead * 1000.0 > JUMP_MS:
+                self.ms0 += round(ahead * 1000.0)
+                self.jumped = True
         self.last_ms = time_ms
+        self.last_rx = now
         return dt, (time_ms - self.ms0) / 1000.0
 
 
@@ -284,6 +304,14 @@ class Tracker:
         except Exception:  # the one message that must always go out
             return self._neutral_fallback
 
+    def _fresh(self, state: VehicleState) -> tuple[bool, ...]:
+        """Which of (x, y, psi, u, v, r) are new samples: a new message stamp (a vehicle at
+        rest repeats its values)."""
+        stamps = (state.lp_ms, state.att_ms)
+        new_lp, new_att = (stamps[i] != self.stamps[i] for i in range(2))
+        self.stamps = stamps
+        return (new_lp, new_lp, new_att, new_lp, new_lp, new_att)
+
     def has_unused_pose(self, state: VehicleState) -> bool:
         return state.version != self.used_version
 
@@ -299,17 +327,16 @@ class Tracker:
             self.log(
                 f"controller gap {dt:.3f} s > {self.gap_max:.3f} s: stale state, no step over it"
             )
-            if self.estimator is not None:
-                self.estimator.restart()  # no prediction over the gap: start again
+            est = self.estimator
+            if est is not None:
+                if self.clock.jumped or dt > self.cfg.safety.stale_timeout_s:
+                    est.restart()  # nothing to predict over: start again
+                else:  # a hole: the vehicle held the last force; predict with it, take the pose
+                    est.estimator.step(eta, nu, est.tau, dt, self._fresh(state))
             return Step(None)
         ref = self.trajectory.reference(t_ref)
         if self.estimator is not None:
-            # a new sample is a new message stamp (a vehicle at rest repeats its values)
-            stamps = (state.lp_ms, state.att_ms)
-            new_lp, new_att = (stamps[i] != self.stamps[i] for i in range(2))
-            self.stamps = stamps
-            fresh = (new_lp, new_lp, new_att, new_lp, new_lp, new_att)
-            rep = self.estimator.step(eta, nu, ref, dt, fresh)
+            rep = self.estimator.step(eta, nu, ref, dt, self._fresh(state))
         else:
             rep = self.controller.step(eta, nu, ref, dt)
         if not (_finite(rep.tau) and _finite(rep.tau_cmd) and math.isfinite(rep.w_norm)):

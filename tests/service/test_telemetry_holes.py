@@ -70,7 +70,9 @@ def test_a_hole_in_the_pose_stream_keeps_the_trajectory_on_the_vehicles_time() -
     assert run.core.tracker.gaps == 1  # 140 ms between poses > 5 periods
     ts = [r[0] for r in run.rows]
     steps = [b - a for a, b in itertools.pairwise(ts)]
-    assert max(steps) == pytest.approx(0.14, abs=1e-6)  # the hole is in the trajectory time
+    # the hole (120 ms silent, 140-160 ms between the poses on either side of it) is in the
+    # trajectory time; skipped it would leave one step of 20-40 ms
+    assert 0.14 - 1e-6 <= max(steps) <= 0.16 + 1e-6
 
 
 # --------------------------------------------------------------------------- the closed loop
@@ -170,4 +172,3 @@ def test_holes_in_the_pose_stream_cost_what_the_held_force_costs(tmp_path: Path)
     assert abs(rms / rms0 - 1.0) <= 0.05, (rms, rms0)
     for axis in range(3):
         assert abs(tv[axis] / tv0[axis] - 1.0) <= 0.05, (axis, tv, tv0)
-
