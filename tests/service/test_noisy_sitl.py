@@ -5,12 +5,22 @@ The SITL publishes LOCAL_POSITION_NED / ATTITUDE through the scenario's seeded s
 estimator as the offline runner (``control.sensors`` / ``control.estimator``). The figures
 compared are the offline ones: the true-state error norm (41) RMS and the applied force's total
 variation per second per axis, over the same window of the same scenario at the same rate.
+
+The comparator is the offline runner fed the noise the service was given: one 30 s window
+of one noise realisation is a draw (the offline seeds alone spread 0.009-0.012 m, CV ~12 %),
+so a live run compared with other draws passes or fails 20 % by luck. Each service row says
+what the service saw, the truth log what the plant was when it was published; their
+difference, step by step, is added to the offline runner's true state (``run_controller``'s
+``measure``), from the plant's state when tracking started. Live and offline then differ by
+the loop only: the real-time schedule, the link, the stalls (docs/sensors.md, "Live against
+offline").
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -18,10 +28,11 @@ import numpy as np
 import pytest
 import yaml
 
+from asvpilot.frames import wrap_pi
 from asvpilot.metrics import error_norm
 from asvpilot.runlog import COLUMNS, SEGMENT_COLUMNS
 from asvpilot.trajectory import build_trajectory
-from asvpilot_sim.scenario import load_scenario, run_controller
+from asvpilot_sim.scenario import ScenarioConfig, load_scenario, run_controller
 from asvpilot_sim.sitl.runner import TRUTH_COLUMNS
 
 from ..sitl.helpers import ROOT, free_udp_port, sitl
@@ -65,11 +76,11 @@ def _figures(t: np.ndarray, en: np.ndarray, tau: np.ndarray) -> tuple[float, np.
     return rms, tv
 
 
-def _true_error(live: np.ndarray, truth: np.ndarray) -> tuple[np.ndarray, float]:
+def _true_error(live: np.ndarray, truth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The true-state error norm of each service row: the plant's pose when the SITL
     published the position the row used (matched by its float32 value: ATTITUDE may leave
     on another frame than LOCAL_POSITION_NED, as an autopilot's streams do), against the row's
-    reference; and the share of rows matched."""
+    reference (nan where no frame matched); and the truth row of each service row (-1: none)."""
     col = SEGMENT_COLUMNS.index
     tcol = TRUTH_COLUMNS.index
     seen = {
@@ -90,14 +101,72 @@ def _true_error(live: np.ndarray, truth: np.ndarray) -> tuple[np.ndarray, float]
     ey = tr[:, tcol("y")] - live[:, col("y_d")]
     ep = np.angle(np.exp(1j * (tr[:, tcol("psi")] - live[:, col("psi_d")])))
     en = np.where(ok, error_norm(ex, ey, ep), math.nan)
-    return en, float(ok.mean())
+    return en, idx
 
 
-@pytest.mark.slow
-def test_service_behind_the_estimator_tracks_the_noisy_sitl_as_offline(tmp_path: Path) -> None:
-    """SITL in real time with RTK noise + service with the estimator at 50 Hz, 40 s from rest
-    on the circle: true-state RMS and tau TV per axis over 10-40 s within 20 % of the offline
-    runner's on the same scenario (docs/sensors.md gives the figures)."""
+STATE = ("x", "y", "psi", "u", "v", "r")
+
+
+def _replayed(
+    live: np.ndarray, truth: np.ndarray, idx: np.ndarray, steps: int, dt: float
+) -> tuple[np.ndarray, float]:
+    """What the service's sensors added to the truth, per offline step: (steps, 6) of
+    (x, y, psi, u, v, r) seen minus true, and the share of steps the service had a pose for
+    (the others hold the last one's). Row i takes step round(t_i / dt), or the one after the
+    previous row's: the stamps are the SITL's frame times, and its stream grid moves on after
+    a late frame."""
+    col = SEGMENT_COLUMNS.index
+    tcol = TRUTH_COLUMNS.index
+    noise = np.full((steps, 6), np.nan)
+    k = -1
+    for i in range(live.shape[0]):
+        k = max(k + 1, round(float(live[i, col("t")]) / dt))
+        if k >= steps:
+            break
+        if idx[i] >= 0:
+            e = live[i, [col(c) for c in STATE]] - truth[idx[i], [tcol(c) for c in STATE]]
+            e[2] = wrap_pi(float(e[2]))
+            noise[k] = e
+    have = np.isfinite(noise[:, 0])
+    last = np.zeros(6)
+    for k in range(steps):  # a step without a pose holds the last error
+        if have[k]:
+            last = noise[k]
+        else:
+            noise[k] = last
+    return noise, float(have.mean())
+
+
+Vec3 = tuple[float, float, float]
+
+
+def _replay(noise: np.ndarray) -> Callable[[Vec3, Vec3], tuple[Vec3, Vec3]]:
+    """``run_controller``'s ``measure``: the true state plus the next step's replayed noise."""
+    k = [0]
+
+    def measure(eta: Vec3, nu: Vec3) -> tuple[Vec3, Vec3]:
+        e = noise[min(k[0], noise.shape[0] - 1)]
+        k[0] += 1
+        return (
+            (eta[0] + e[0], eta[1] + e[1], wrap_pi(eta[2] + e[2])),
+            (nu[0] + e[3], nu[1] + e[4], nu[2] + e[5]),
+        )
+
+    return measure
+
+
+def _offline_figures(
+    scen: ScenarioConfig, measure: Callable[[Vec3, Vec3], tuple[Vec3, Vec3]] | None = None
+) -> tuple[float, np.ndarray]:
+    off = run_controller(scen, scen.controllers[0], measure=measure)
+    en = error_norm(off.column("e_x"), off.column("e_y"), off.column("e_psi"))
+    c = COLUMNS.index
+    return _figures(off.column("t"), en, off.data[:, [c(n) for n in TAU]])
+
+
+def run_live(tmp_path: Path, schedule: str = SCHEDULE) -> tuple[Path, np.ndarray, np.ndarray, str]:
+    """The SITL in real time with the scenario's noise and the service behind the estimator,
+    DURATION s of tracking: (scenario file, service rows, truth rows, service output)."""
     scen_path, data = _scenario(tmp_path)
     port = free_udp_port()
     cfg = service_config(
@@ -105,7 +174,7 @@ def test_service_behind_the_estimator_tracks_the_noisy_sitl_as_offline(tmp_path:
         link={"stream_hz": RATE_HZ},
         control={
             "rate_hz": RATE_HZ,
-            "schedule": SCHEDULE,
+            "schedule": schedule,
             "controller": {"type": "nn", "name": "nn"},
             "sensors": data["sensors"],
         },
@@ -121,53 +190,92 @@ def test_service_behind_the_estimator_tracks_the_noisy_sitl_as_offline(tmp_path:
     args = ["--config", str(scen_path), "--out", f"udpout:127.0.0.1:{port}"]
     with sitl([*args, "--truth-log", str(truth_path)]):
         assert svc.wait(timeout=DURATION + 60) == 0, svc.errors + svc.output
-    assert "estimator" in svc.output  # the service says it runs behind the filter
     (run,) = list((tmp_path / "runs").iterdir())
     live = np.loadtxt(run / "service.csv", delimiter=",", skiprows=1).reshape(
         -1, len(SEGMENT_COLUMNS)
     )
     truth = np.loadtxt(truth_path, delimiter=",", skiprows=1).reshape(-1, len(TRUTH_COLUMNS))
-    # the SITL published noise: the pose the service used is not the plant's
+    return scen_path, live, truth, svc.output
+
+
+def compare(scen_path: Path, live: np.ndarray, truth: np.ndarray) -> dict[str, Any]:
+    """The live figures, the paired offline ones (the live run's noise replayed, from its
+    start state) and, for scale, the mean over SEEDS of the offline runner's own draws."""
     col = SEGMENT_COLUMNS.index
-    t_live = live[:, col("t")]
-    en_live, matched = _true_error(live, truth)
-    assert matched >= 0.95, matched
+    tcol = TRUTH_COLUMNS.index
+    en_live, idx = _true_error(live, truth)
     keep = np.isfinite(en_live)
+    t_live = live[:, col("t")]
     tau_live = live[:, [col(c) for c in TAU]]
     rms_live, tv_live = _figures(t_live[keep], en_live[keep], tau_live[keep])
     measured = error_norm(live[:, col("e_x")], live[:, col("e_y")], live[:, col("e_psi")])
-    assert np.sqrt(np.mean((measured[keep] - en_live[keep]) ** 2)) > 0.005  # 2 cm noise
-
-    # offline: the mean over the scenario's seed and three more (the live run's noise is
-    # another draw of the same model: the figures are compared, not one realisation's)
     scen = load_scenario(scen_path)
     assert scen.sensors is not None
-    c = COLUMNS.index
-    figs = []
-    for seed in SEEDS:
-        cfg_s = dataclasses.replace(scen, sensors=dataclasses.replace(scen.sensors, seed=seed))
-        off = run_controller(cfg_s, cfg_s.controllers[0])
-        en_off = error_norm(off.column("e_x"), off.column("e_y"), off.column("e_psi"))
-        figs.append(_figures(off.column("t"), en_off, off.data[:, [c(n) for n in TAU]]))
-    rms_off = float(np.mean([f[0] for f in figs]))
-    tv_off = np.mean([f[1] for f in figs], axis=0)
-    print(
-        f"live vs offline over {WINDOW} s: true-state RMS {rms_live:.5f} vs {rms_off:.5f} m; "
-        f"tau TV {np.round(tv_live, 3).tolist()} vs {np.round(tv_off, 3).tolist()} "
-        f"(N/s, N/s, N m/s); {keep.sum()} steps, {matched:.1%} matched; offline RMS per "
-        f"seed {[round(f[0], 5) for f in figs]}; stalls: longest SITL frame "
-        f"{np.diff(truth[:, 0]).max() * 1e3:.0f} ms, longest service step "
-        f"{np.diff(t_live).max() * 1e3:.0f} ms, {(np.diff(t_live) > 2.5 / RATE_HZ).sum()} steps "
-        f"over 2.5 periods; segments {np.unique(live[:, col('segment')]).tolist()}"
+    dt = 1.0 / scen.control_rate_hz
+    steps = round(scen.duration / dt) + 1
+    noise, cover = _replayed(live, truth, idx, steps, dt)
+    start = truth[idx[0]] if idx[0] >= 0 else truth[0]
+    paired = dataclasses.replace(
+        scen,
+        initial=dataclasses.replace(
+            scen.initial,
+            eta=tuple(float(start[tcol(c)]) for c in STATE[:3]),
+            nu=tuple(float(start[tcol(c)]) for c in STATE[3:]),
+        ),
     )
-    segments = np.unique(live[:, col("segment")])
-    assert segments.shape[0] == 1, f"a failsafe interrupted tracking: segments {segments}"
-    # The issue asks for 20 % on every figure. The effort meets it run after run; the RMS of
-    # one 30 s window of one noise realisation does not reliably: the offline seeds alone
-    # spread 0.0090-0.0122 m (CV ~12 %), and the CI run on the merged tree (both
-    # feed-forwards) measured live 0.01342 against the offline mean 0.01077 (+25 %, no
-    # failsafe, longest service step 86 ms). Held here at 35 % (what a real tracking failure
-    # breaks: a stale failsafe gave 0.52 m); the 20 % is open in issue 18 (docs/sensors.md).
-    assert abs(rms_live / rms_off - 1.0) <= 0.35, (rms_live, rms_off)
+    rms_off, tv_off = _offline_figures(paired, _replay(noise))
+    seeds = [
+        _offline_figures(
+            dataclasses.replace(scen, sensors=dataclasses.replace(scen.sensors, seed=seed))
+        )
+        for seed in SEEDS
+    ]
+    return {
+        "rms_live": rms_live,
+        "tv_live": tv_live,
+        "rms_off": rms_off,
+        "tv_off": tv_off,
+        "matched": float(keep.mean()),
+        "cover": cover,
+        "t_start": float(start[tcol("t")]),
+        "noise_rms": float(np.sqrt(np.mean((measured[keep] - en_live[keep]) ** 2))),
+        "seed_rms": [f[0] for f in seeds],
+        "seed_tv": np.mean([f[1] for f in seeds], axis=0),
+        "frame_max_ms": float(np.diff(truth[:, tcol("t")]).max() * 1e3),
+        "step_max_ms": float(np.diff(t_live).max() * 1e3),
+        "late_steps": int((np.diff(t_live) > 2.5 / RATE_HZ).sum()),
+        "segments": np.unique(live[:, col("segment")]).tolist(),
+    }
+
+
+def report(f: dict[str, Any]) -> str:
+    seed_rms = f["seed_rms"]
+    return (
+        f"live vs offline (the live noise replayed) over {WINDOW} s: true-state RMS "
+        f"{f['rms_live']:.5f} vs {f['rms_off']:.5f} m ({f['rms_live'] / f['rms_off'] - 1:+.1%}); "
+        f"tau TV {np.round(f['tv_live'], 3).tolist()} vs {np.round(f['tv_off'], 3).tolist()} "
+        f"(N/s, N/s, N m/s); {f['matched']:.1%} rows matched, {f['cover']:.1%} offline steps "
+        f"with a live sample, tracking from sim t {f['t_start']:.2f} s; offline draws (seeds "
+        f"{list(SEEDS)}): RMS {[round(x, 5) for x in seed_rms]} (mean {np.mean(seed_rms):.5f}), "
+        f"TV {np.round(f['seed_tv'], 3).tolist()}; stalls: longest SITL frame "
+        f"{f['frame_max_ms']:.0f} ms, longest service step {f['step_max_ms']:.0f} ms, "
+        f"{f['late_steps']} steps over 2.5 periods; segments {f['segments']}"
+    )
+
+
+@pytest.mark.slow
+def test_service_behind_the_estimator_tracks_the_noisy_sitl_as_offline(tmp_path: Path) -> None:
+    """SITL in real time with RTK noise + service with the estimator at 50 Hz, 40 s from rest
+    on the circle: true-state RMS and tau TV per axis over 10-40 s within 20 % of the offline
+    runner's on the same scenario with the same noise (docs/sensors.md gives the figures)."""
+    scen_path, live, truth, output = run_live(tmp_path)
+    assert "estimator" in output  # the service says it runs behind the filter
+    f = compare(scen_path, live, truth)
+    print(report(f))
+    assert f["matched"] >= 0.95 and f["cover"] >= 0.95, f
+    assert f["noise_rms"] > 0.005  # the SITL published noise: 2 cm on the position
+    assert f["t_start"] < 1.0  # the disturbance's phase: the offline plant's clock starts at 0
+    assert len(f["segments"]) == 1, f"a failsafe interrupted tracking: segments {f['segments']}"
+    assert abs(f["rms_live"] / f["rms_off"] - 1.0) <= 0.2, report(f)
     for axis in range(3):
-        assert abs(tv_live[axis] / tv_off[axis] - 1.0) <= 0.2, (axis, tv_live, tv_off)
+        assert abs(f["tv_live"][axis] / f["tv_off"][axis] - 1.0) <= 0.2, report(f)
