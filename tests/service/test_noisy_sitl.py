@@ -28,7 +28,7 @@ import numpy as np
 import pytest
 import yaml
 
-from asvpilot.frames import wrap_pi
+from asvpilot.frames import earth_to_body, wrap_pi
 from asvpilot.metrics import error_norm
 from asvpilot.runlog import COLUMNS, SEGMENT_COLUMNS
 from asvpilot.trajectory import build_trajectory
@@ -50,13 +50,20 @@ SCHEDULE = "on_state"
 
 
 def _scenario(tmp: Path) -> tuple[Path, dict[str, Any]]:
-    """realism-circle-rtk started at rest on the circle (no 50 s approach), 40 s."""
+    """realism-circle-rtk started on the circle at the reference's pose and velocity, 40 s.
+
+    Not at rest: from rest the boat is 0.5 m/s behind a moving reference, and the approach
+    (0.29 m RMS over 0-5 s, 0.020 m still over 10-15 s, offline, six seeds) would dominate a
+    10-40 s window whose steady state is ~0.007 m: the figure would be how fast the saturated
+    approach decayed, which any stall in the first seconds changes, not how the loop tracks.
+    Moving with the reference the error is at its steady level from ~10 s on."""
     data = yaml.safe_load(RTK.read_text())
     ref0 = build_trajectory(load_scenario(RTK).trajectory).reference(0.0)
+    u0, v0 = earth_to_body(ref0.psi_d, ref0.x_d_dot, ref0.y_d_dot)
     data.update(
         duration=DURATION,
         control_rate_hz=RATE_HZ,
-        initial={"eta": [ref0.x_d, ref0.y_d, ref0.psi_d], "nu": [0.0, 0.0, 0.0]},
+        initial={"eta": [ref0.x_d, ref0.y_d, ref0.psi_d], "nu": [u0, v0, ref0.r_d]},
         metrics={"ss_window": list(WINDOW)},
     )
     path = tmp / "rtk-on-circle.yaml"
@@ -265,9 +272,10 @@ def report(f: dict[str, Any]) -> str:
 
 @pytest.mark.slow
 def test_service_behind_the_estimator_tracks_the_noisy_sitl_as_offline(tmp_path: Path) -> None:
-    """SITL in real time with RTK noise + service with the estimator at 50 Hz, 40 s from rest
-    on the circle: true-state RMS and tau TV per axis over 10-40 s within 20 % of the offline
-    runner's on the same scenario with the same noise (docs/sensors.md gives the figures)."""
+    """SITL in real time with RTK noise + service with the estimator at 50 Hz, 40 s on the
+    circle moving with the reference: true-state RMS and tau TV per axis over 10-40 s within
+    20 % of the offline runner's on the same scenario with the same noise (docs/sensors.md
+    gives the figures)."""
     scen_path, live, truth, output = run_live(tmp_path)
     assert "estimator" in output  # the service says it runs behind the filter
     f = compare(scen_path, live, truth)
