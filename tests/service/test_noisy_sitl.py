@@ -45,7 +45,8 @@ DURATION = 40.0
 WINDOW = (10.0, 40.0)
 RATE_HZ = 50.0
 TAU = ("tau_u", "tau_v", "tau_r")
-SEEDS = (18, 1, 2, 3)
+SEEDS = (18, 1, 2, 3, 4, 5, 6, 7)
+"""Offline draws for scale (:func:`offline_draws`, docs/sensors.md)."""
 SCHEDULE = "on_state"
 
 
@@ -205,9 +206,25 @@ def run_live(tmp_path: Path, schedule: str = SCHEDULE) -> tuple[Path, np.ndarray
     return scen_path, live, truth, svc.output
 
 
-def compare(scen_path: Path, live: np.ndarray, truth: np.ndarray) -> dict[str, Any]:
+def offline_draws(
+    scen: ScenarioConfig, seeds: tuple[int, ...] = SEEDS
+) -> list[tuple[float, np.ndarray]]:
+    """(RMS, tau TV) over WINDOW of the offline runner's own noise draws, one per seed: the
+    draw-to-draw spread the paired comparator removes (docs/sensors.md)."""
+    assert scen.sensors is not None
+    return [
+        _offline_figures(
+            dataclasses.replace(scen, sensors=dataclasses.replace(scen.sensors, seed=seed))
+        )
+        for seed in seeds
+    ]
+
+
+def compare(
+    scen_path: Path, live: np.ndarray, truth: np.ndarray, seeds: tuple[int, ...] = ()
+) -> dict[str, Any]:
     """The live figures, the paired offline ones (the live run's noise replayed, from its
-    start state) and, for scale, the mean over SEEDS of the offline runner's own draws."""
+    start state) and, for scale, the offline runner's own draws of ``seeds``."""
     col = SEGMENT_COLUMNS.index
     tcol = TRUTH_COLUMNS.index
     en_live, idx = _true_error(live, truth)
@@ -231,12 +248,7 @@ def compare(scen_path: Path, live: np.ndarray, truth: np.ndarray) -> dict[str, A
         ),
     )
     rms_off, tv_off = _offline_figures(paired, _replay(noise))
-    seeds = [
-        _offline_figures(
-            dataclasses.replace(scen, sensors=dataclasses.replace(scen.sensors, seed=seed))
-        )
-        for seed in SEEDS
-    ]
+    draws = offline_draws(scen, seeds)
     return {
         "rms_live": rms_live,
         "tv_live": tv_live,
@@ -246,8 +258,9 @@ def compare(scen_path: Path, live: np.ndarray, truth: np.ndarray) -> dict[str, A
         "cover": cover,
         "t_start": float(start[tcol("t")]),
         "noise_rms": float(np.sqrt(np.mean((measured[keep] - en_live[keep]) ** 2))),
-        "seed_rms": [f[0] for f in seeds],
-        "seed_tv": np.mean([f[1] for f in seeds], axis=0),
+        "seeds": seeds,
+        "seed_rms": [f[0] for f in draws],
+        "seed_tv": [f[1] for f in draws],
         "frame_max_ms": float(np.diff(truth[:, tcol("t")]).max() * 1e3),
         "step_max_ms": float(np.diff(t_live).max() * 1e3),
         "late_steps": int((np.diff(t_live) > 2.5 / RATE_HZ).sum()),
@@ -256,16 +269,20 @@ def compare(scen_path: Path, live: np.ndarray, truth: np.ndarray) -> dict[str, A
 
 
 def report(f: dict[str, Any]) -> str:
-    seed_rms = f["seed_rms"]
+    draws = ""
+    if f["seeds"]:
+        rms = f["seed_rms"]
+        draws = (
+            f"offline draws (seeds {list(f['seeds'])}): RMS {[round(x, 5) for x in rms]} "
+            f"(mean {np.mean(rms):.5f}), TV mean {np.round(np.mean(f['seed_tv'], axis=0), 3)}; "
+        )
     return (
         f"live vs offline (the live noise replayed) over {WINDOW} s: true-state RMS "
         f"{f['rms_live']:.5f} vs {f['rms_off']:.5f} m ({f['rms_live'] / f['rms_off'] - 1:+.1%}); "
         f"tau TV {np.round(f['tv_live'], 3).tolist()} vs {np.round(f['tv_off'], 3).tolist()} "
         f"(N/s, N/s, N m/s); {f['matched']:.1%} rows matched, {f['cover']:.1%} offline steps "
-        f"with a live sample, tracking from sim t {f['t_start']:.2f} s; offline draws (seeds "
-        f"{list(SEEDS)}): RMS {[round(x, 5) for x in seed_rms]} (mean {np.mean(seed_rms):.5f}), "
-        f"TV {np.round(f['seed_tv'], 3).tolist()}; stalls: longest SITL frame "
-        f"{f['frame_max_ms']:.0f} ms, longest service step {f['step_max_ms']:.0f} ms, "
+        f"with a live sample, tracking from sim t {f['t_start']:.2f} s; {draws}stalls: longest "
+        f"SITL frame {f['frame_max_ms']:.0f} ms, longest service step {f['step_max_ms']:.0f} ms, "
         f"{f['late_steps']} steps over 2.5 periods; segments {f['segments']}"
     )
 
