@@ -7,8 +7,8 @@ compared are the offline ones: the true-state error norm (41) RMS and the applie
 variation per second per axis, over the same window of the same scenario at the same rate.
 
 The comparator is the offline runner fed the noise the service was given: one 30 s window
-of one noise realisation is a draw (the offline seeds alone spread 0.009-0.012 m, CV ~12 %),
-so a live run compared with other draws passes or fails 20 % by luck. Each service row says
+of one noise realisation is a draw (eight offline seeds: 0.0064-0.0090 m, CV 11 %), so a
+live run compared with other draws passes or fails 20 % by luck. Each service row says
 what the service saw, the truth log what the plant was when it was published; their
 difference, step by step, is added to the offline runner's true state (``run_controller``'s
 ``measure``), from the plant's state when tracking started. Live and offline then differ by
@@ -300,7 +300,8 @@ def test_service_behind_the_estimator_tracks_the_noisy_sitl_as_offline(tmp_path:
     assert f["matched"] >= 0.95 and f["cover"] >= 0.95, f
     assert f["noise_rms"] > 0.005  # the SITL published noise: 2 cm on the position
     assert f["t_start"] < 1.0  # the disturbance's phase: the offline plant's clock starts at 0
-    assert len(f["segments"]) == 1, f"a failsafe interrupted tracking: segments {f['segments']}"
+    failsafes = [line for line in output.splitlines() if "-> failsafe" in line]
+    assert len(f["segments"]) == 1, f"a failsafe interrupted tracking: {failsafes}; {report(f)}"
     assert abs(f["rms_live"] / f["rms_off"] - 1.0) <= 0.2, report(f)
     for axis in range(3):
         assert abs(f["tv_live"][axis] / f["tv_off"][axis] - 1.0) <= 0.2, report(f)
