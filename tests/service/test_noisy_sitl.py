@@ -119,10 +119,10 @@ def _replayed(
     live: np.ndarray, truth: np.ndarray, idx: np.ndarray, steps: int, dt: float
 ) -> tuple[np.ndarray, float]:
     """What the service's sensors added to the truth, per offline step: (steps, 6) of
-    (x, y, psi, u, v, r) seen minus true, and the share of steps the service had a pose for
-    (the others hold the last one's). Row i takes step round(t_i / dt), or the one after the
-    previous row's: the stamps are the SITL's frame times, and its stream grid moves on after
-    a late frame."""
+    (x, y, psi, u, v, r) seen minus true (nan where the service had no pose for the step),
+    and the share of steps that have one. Row i takes step round(t_i / dt), or the one after
+    the previous row's: the stamps are the SITL's frame times, and its stream grid moves on
+    after a late frame."""
     col = SEGMENT_COLUMNS.index
     tcol = TRUTH_COLUMNS.index
     noise = np.full((steps, 6), np.nan)
@@ -135,30 +135,31 @@ def _replayed(
             e = live[i, [col(c) for c in STATE]] - truth[idx[i], [tcol(c) for c in STATE]]
             e[2] = wrap_pi(float(e[2]))
             noise[k] = e
-    have = np.isfinite(noise[:, 0])
-    last = np.zeros(6)
-    for k in range(steps):  # a step without a pose holds the last error
-        if have[k]:
-            last = noise[k]
-        else:
-            noise[k] = last
-    return noise, float(have.mean())
+    return noise, float(np.isfinite(noise[:, 0]).mean())
 
 
 Vec3 = tuple[float, float, float]
 
 
 def _replay(noise: np.ndarray) -> Callable[[Vec3, Vec3], tuple[Vec3, Vec3]]:
-    """``run_controller``'s ``measure``: the true state plus the next step's replayed noise."""
+    """``run_controller``'s ``measure``: the true state plus the step's replayed noise; on a
+    step the service had no pose for, the last measurement again (the filter then takes no
+    new sample and predicts, as the service's did not step: a held error would be a bias
+    the live run never saw)."""
     k = [0]
+    last: list[tuple[Vec3, Vec3]] = []
 
     def measure(eta: Vec3, nu: Vec3) -> tuple[Vec3, Vec3]:
         e = noise[min(k[0], noise.shape[0] - 1)]
         k[0] += 1
-        return (
+        if not np.isfinite(e[0]):
+            return last[0] if last else (eta, nu)
+        seen = (
             (eta[0] + e[0], eta[1] + e[1], wrap_pi(eta[2] + e[2])),
             (nu[0] + e[3], nu[1] + e[4], nu[2] + e[5]),
         )
+        last[:] = [seen]
+        return seen
 
     return measure
 
