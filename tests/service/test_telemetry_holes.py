@@ -13,12 +13,13 @@ gap cost far more than 100 ms of held force:
 - the Kalman filter started again from one raw noisy measurement (a kick in tau).
 
 The closed loop below (the service's core, a plant, the scenario's sensor model) measures it
-deterministically: twelve 100 ms holes in 30 s cost +73 % RMS and 2.8x the surge TV before
-the fix.
+deterministically: its ten 100 ms holes in 20 s cost +202 % RMS and 3.3-4x the tau TV before
+the fix, +3.2 % and within 2.3 % after.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import struct
 from pathlib import Path
@@ -26,7 +27,6 @@ from typing import Any
 
 import numpy as np
 import pytest
-import yaml
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from asvpilot.frames import body_to_earth
@@ -35,14 +35,12 @@ from asvpilot.metrics import error_norm
 from asvpilot.runlog import SEGMENT_COLUMNS
 from asvpilot.service.core import BridgeCore
 from asvpilot.service.tracking import VehicleClock
-from asvpilot.trajectory import build_trajectory
 from asvpilot_sim.scenario import build_plant, load_scenario
 from asvpilot_sim.sensors import SensorModel
 
-from ..sitl.helpers import ROOT
+from .test_noisy_sitl import _scenario
 from .virtual import Script, config, drive, heartbeat, make
 
-RTK = ROOT / "config" / "scenarios" / "realism-circle-rtk.yaml"
 FORCE_MAX = (8.0, 4.0, 2.5)
 
 
@@ -84,21 +82,18 @@ def _f32(x: float) -> float:
 
 def _closed_loop(tmp: Path, holes: list[tuple[float, float]], duration: float) -> tuple[Any, ...]:
     """The service's core (on_state, the estimator, the NN) against realism-circle-rtk's plant
-    and sensor model (started at rest on the circle), 2 ms frames of virtual time, the pose
-    pair at 50 Hz on a fixed grid (so that a hole does not change which noise is published),
-    the setpoint applied from the frame it is sent in. ``holes``: (start, length) of vehicle
-    time without pose messages. Returns (true-state RMS, tau TV per axis, gaps) over
-    ``duration / 4`` to ``duration``."""
-    data = yaml.safe_load(RTK.read_text())
-    ref0 = build_trajectory(load_scenario(RTK).trajectory).reference(0.0)
-    data.update(
-        duration=duration,
-        control_rate_hz=50.0,
-        initial={"eta": [ref0.x_d, ref0.y_d, ref0.psi_d], "nu": [0.0, 0.0, 0.0]},
-    )
-    path = tmp / "scenario.yaml"
-    path.write_text(yaml.safe_dump(data))
+    and sensor model (the live test's scenario: on the circle, moving with the reference), 2 ms
+    frames of virtual time, the pose pair at 50 Hz on a fixed grid (so that a hole does not
+    change which noise is published), the setpoint applied from the frame it is sent in.
+    ``holes``: (start, length) of vehicle time without pose messages. Returns (true-state RMS,
+    tau TV per axis, gaps) over ``duration / 4`` to ``duration``."""
+    path, _data = _scenario(tmp)  # the live test's: on the circle, moving with the reference
     scen = load_scenario(path)
+    scen = dataclasses.replace(
+        scen,
+        duration=duration,
+        metrics=dataclasses.replace(scen.metrics, ss_window=(duration / 4, duration)),
+    )
     assert scen.sensors is not None
     cfg = config(
         control={
