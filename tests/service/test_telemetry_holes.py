@@ -22,6 +22,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import struct
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -80,13 +81,23 @@ def _f32(x: float) -> float:
     return float(struct.unpack("<f", struct.pack("<f", x))[0])
 
 
-def _closed_loop(tmp: Path, holes: list[tuple[float, float]], duration: float) -> tuple[Any, ...]:
+Windows = Sequence[tuple[float, float]]
+
+
+def _closed_loop(
+    tmp: Path,
+    holes: Windows,
+    duration: float,
+    stalls: Windows = (),  # type: ignore[assignment]
+) -> tuple[Any, ...]:
     """The service's core (on_state, the estimator, the NN) against realism-circle-rtk's plant
     and sensor model (the live test's scenario: on the circle, moving with the reference), 2 ms
     frames of virtual time, the pose pair at 50 Hz on a fixed grid (so that a hole does not
     change which noise is published), the setpoint applied from the frame it is sent in.
-    ``holes``: (start, length) of vehicle time without pose messages. Returns (true-state RMS,
-    tau TV per axis, gaps) over ``duration / 4`` to ``duration``."""
+    ``holes``: (start, length) of vehicle time without pose messages; ``stalls``: of the
+    service not running (what the vehicle sends queues and is handled at the end of the
+    stall, at once). Returns (true-state RMS, tau TV per axis, gaps) over ``duration / 4`` to
+    ``duration``."""
     path, _data = _scenario(tmp)  # the live test's: on the circle, moving with the reference
     scen = load_scenario(path)
     scen = dataclasses.replace(
@@ -115,6 +126,7 @@ def _closed_loop(tmp: Path, holes: list[tuple[float, float]], duration: float) -
     tau = (0.0, 0.0, 0.0)
     truth: dict[tuple[float, float], tuple[float, float, float]] = {}
     next_pose = next_hb = next_tick = 0.0
+    queued: list[Any] = []
     for k in range(round((duration + 0.5) / frame)):
         t = k * frame
         seen = sensors.measure(plant.eta, plant.nu, t)  # every frame: the same draws
@@ -132,7 +144,12 @@ def _closed_loop(tmp: Path, holes: list[tuple[float, float]], duration: float) -
                 truth[(_f32(x), _f32(y))] = (plant.x, plant.y, plant.psi)
                 msgs.append(mavlink.MAVLink_local_position_ned_message(ms, x, y, 0, vn, ve, 0))
                 msgs.append(mavlink.MAVLink_attitude_message(ms, 0, 0, psi, 0, 0, r))
-        outs = [core.on_message(m, t) for m in msgs]
+        queued += msgs
+        if any(a <= t < a + n for a, n in stalls):
+            plant.advance(tau, frame)
+            continue
+        outs = [core.on_message(m, t) for m in queued]
+        queued = []
         if t + 1e-9 >= next_tick:
             next_tick += 0.05
             outs.append(core.tick(t))
@@ -164,6 +181,20 @@ def test_holes_in_the_pose_stream_cost_what_the_held_force_costs(tmp_path: Path)
     rms0, tv0, gaps0 = _closed_loop(tmp_path, [], duration)
     rms, tv, gaps = _closed_loop(tmp_path, holes, duration)
     assert gaps0 == 0 and gaps == len(holes)
+    assert abs(rms / rms0 - 1.0) <= 0.05, (rms, rms0)
+    for axis in range(3):
+        assert abs(tv[axis] / tv0[axis] - 1.0) <= 0.05, (axis, tv, tv0)
+
+
+@pytest.mark.slow
+def test_stalls_of_the_service_cost_what_the_held_force_costs(tmp_path: Path) -> None:
+    """Ten 100 ms stalls of the service (the vehicle's poses queue and are stepped in a burst
+    on their own stamps): the same figures within 5 % of the run without."""
+    duration = 20.0
+    stalls = [(6.0 + 1.4 * i, 0.1) for i in range(10)]
+    rms0, tv0, _ = _closed_loop(tmp_path, [], duration)
+    rms, tv, gaps = _closed_loop(tmp_path, [], duration, stalls)
+    assert gaps == 0
     assert abs(rms / rms0 - 1.0) <= 0.05, (rms, rms0)
     for axis in range(3):
         assert abs(tv[axis] / tv0[axis] - 1.0) <= 0.05, (axis, tv, tv0)
