@@ -181,10 +181,27 @@ class NNConfig:
         type_doc="number, list of 9 numbers (diagonal) or 9x9 symmetric matrix",
         doc="learning gain of (38): number (x I_9), 9 diagonal values or 9x9",
     )
-    learning_law: Literal["paper38", "sigma", "projection"] = param(
-        "paper38", doc="paper38: W_dot = Gamma Y^T e_c; sigma: minus sigma W; projection: box/ball"
+    learning_law: Literal["paper38", "sigma", "e_modification", "projection"] = param(
+        "paper38",
+        doc="paper38: W_dot = Gamma Y^T e_c (38); sigma: minus sigma W; e_modification: minus "
+        "sigma_e ||e_c|| (W - w0); projection: box/ball",
     )
     sigma: float = param(0.0, ge=0.0, doc="sigma-modification gain (learning_law: sigma)")
+    sigma_e: float = param(
+        0.0,
+        ge=0.0,
+        doc="e-modification gain (learning_law: e_modification): the leak towards w0 per unit "
+        "of ||e_c||",
+        unit="s/m",
+    )
+    dead_zone: Vec3 = param(
+        (0.0, 0.0, 0.0),
+        parse=_nonneg3,
+        type_doc=V3 + ", each >= 0",
+        doc="per-axis half-width of the dead zone on the error the law learns from: each "
+        "component of e_c soft-thresholded, e - clip(e, -d, d) (no learning inside); 0 = none",
+        unit="m/s, m/s, rad/s",
+    )
     projection: ProjectionConfig | None = param(None, doc="box/ball for learning_law: projection")
     w0: tuple[float, ...] = param((0.0,) * 9, doc="initial NN weights W(0), 9 values")
     learning: bool = param(True, doc="false freezes W at w0 (the 'Gamma = 0' comparison)")
@@ -266,6 +283,8 @@ class NNConfig:
             raise ValueError(f"w0 needs 9 values, got {len(self.w0)}")
         if self.learning_law == "sigma" and not self.sigma > 0:
             raise ValueError("learning_law 'sigma' needs sigma > 0")
+        if self.learning_law == "e_modification" and not self.sigma_e > 0:
+            raise ValueError("learning_law 'e_modification' needs sigma_e > 0")
         if self.learning_law == "projection" and self.projection is None:
             raise ValueError("learning_law 'projection' needs a 'projection' box or ball")
         if self.robust != "paper" and any(k < 0 for k in self.K_d):
@@ -516,6 +535,8 @@ def build_controller(cfg: ControllerConfig, saturation: Limits | None = None) ->
             w0=cfg.w0,
             law=cfg.learning_law,
             sigma=cfg.sigma,
+            sigma_e=cfg.sigma_e,
+            dead_zone=cfg.dead_zone if any(d > 0 for d in cfg.dead_zone) else None,
             w_min=proj.w_min if proj else None,
             w_max=proj.w_max if proj else None,
             center=proj.center if proj else None,

@@ -10,9 +10,23 @@ approximate the parameter vector theta. The printed law (25)/(37) contains
     excitation.
 ``sigma``
     sigma-modification ``W_dot = Gamma (Y^T e_c - sigma W)``: keeps W bounded.
+``e_modification``
+    e-modification (Narendra & Annaswamy 1987) ``W_dot = Gamma (Y^T e_c - sigma_e ||e_c||
+    (W - W_0))``: a leak towards the initial weights W_0 that scales with the tracking error,
+    so it vanishes as e_c -> 0 (no bias at zero error, unlike sigma) and grows with the
+    noise that reaches e_c. With the nominal feed-forwards (deviations items 26, 27) W_0 = 0
+    *is* the nominal model: the leak pulls an unexcited direction back to it.
 ``projection``
     ``W_dot = Gamma Y^T e_c`` followed by projection of W onto a box ``[w_min, w_max]`` or a
     ball ``||W - center|| <= radius``.
+
+Independently of the law, an optional **dead zone** ``d = (d_u, d_v, d_r)`` acts on the error
+the law learns from (after the anti-windup): each component is soft-thresholded,
+``e_i - clip(e_i, -d_i, d_i)`` (:meth:`NeuralNetwork.dead_zone_error`): no update while every
+``|e_c,i| <= d_i``, and outside the zone the error minus the threshold (the continuous dead
+zone of Slotine & Li 1991, sec. 8.7, in place of Peterson & Narendra's switch: the step
+is as continuous in e_c as e_c itself, so noise near the threshold does not switch the
+whole learning step on and off). ``||e_c||`` of e-modification is taken of the same error.
 
 Beyond the nine weights of (22), the network may carry extra weights for extra regressor
 columns (nonlinear damping, bias; :func:`asvpilot.control.regressor.extra_features`), each with
@@ -37,9 +51,11 @@ from asvpilot.control.xp import SCALAR, Namespace
 
 Vec9 = tuple[float, ...]
 
-__all__ = ["NeuralNetwork"]
+__all__ = ["LEARNING_LAWS", "NeuralNetwork"]
 
-LearningLaw = Literal["paper38", "sigma", "projection"]
+LearningLaw = Literal["paper38", "sigma", "e_modification", "projection"]
+#: Every learning law :class:`NeuralNetwork` implements.
+LEARNING_LAWS: tuple[LearningLaw, ...] = ("paper38", "sigma", "e_modification", "projection")
 
 
 class NeuralNetwork:
@@ -51,9 +67,14 @@ class NeuralNetwork:
         Gamma of (38), positive definite.
     w0 : 9 numbers
         Initial weights (zeros: nothing known about the vessel).
-    law : "paper38", "sigma" or "projection"
+    law : "paper38", "sigma", "e_modification" or "projection"
     sigma : float
         sigma-modification gain (law "sigma").
+    sigma_e : float
+        e-modification gain (law "e_modification") [1 / (m/s)]: the leak rate per unit of
+        ``||e_c||``.
+    dead_zone : 3 numbers >= 0 or None
+        Per-axis half-width of the dead zone on e_c (m/s, m/s, rad/s); None: no dead zone.
     w_min, w_max : 9 numbers
         Box for the projection law.
     center, radius : 9 numbers, float
@@ -73,6 +94,9 @@ class NeuralNetwork:
         "box_hi",
         "box_lo",
         "center",
+        "dead_zone",
+        "dz_on",
+        "emod_on",
         "gamma_extra",
         "law",
         "learning",
@@ -82,6 +106,7 @@ class NeuralNetwork:
         "proj_box",
         "radius",
         "sigma",
+        "sigma_e",
         "sigma_on",
         "w",
         "w0",
@@ -97,6 +122,8 @@ class NeuralNetwork:
         w0: Sequence[float] = (0.0,) * 9,
         law: LearningLaw = "paper38",
         sigma: float = 0.0,
+        sigma_e: float = 0.0,
+        dead_zone: Sequence[float] | None = None,
         w_min: Sequence[float] | None = None,
         w_max: Sequence[float] | None = None,
         center: Sequence[float] | None = None,
@@ -131,10 +158,14 @@ class NeuralNetwork:
                 raise ValueError("Gamma must be symmetric")
             self._diag = None
             self._gamma = mat
-        if law not in ("paper38", "sigma", "projection"):
+        if law not in LEARNING_LAWS:
             raise ValueError(f"unknown learning law {law!r}")
         if law == "sigma" and not sigma > 0:
             raise ValueError("the sigma law needs sigma > 0")
+        if law == "e_modification" and not sigma_e > 0:
+            raise ValueError("the e_modification law needs sigma_e > 0")
+        if dead_zone is not None and (len(dead_zone) != 3 or not all(d >= 0 for d in dead_zone)):
+            raise ValueError("the dead zone needs 3 values >= 0")
         if law == "projection":
             if radius is None and (w_min is None or w_max is None):
                 raise ValueError("the projection law needs w_min and w_max, or a radius")
@@ -148,6 +179,9 @@ class NeuralNetwork:
                 raise ValueError("projection box needs w_min <= w_max")
         self.law: LearningLaw = law
         self.sigma = float(sigma)
+        self.sigma_e = float(sigma_e)
+        self.dead_zone = None if dead_zone is None else tuple(float(d) for d in dead_zone)
+        self.dz_on = dead_zone is not None
         self.w_min = [float(x) for x in w_min] if w_min is not None else None
         self.w_max = [float(x) for x in w_max] if w_max is not None else None
         self.center = [float(x) for x in center] if center is not None else [0.0] * 9
@@ -172,6 +206,7 @@ class NeuralNetwork:
         self.box_hi = [float(x) for x in hi] if hi is not None else None
         self.normalised = bool(normalised)
         self.sigma_on = law == "sigma"
+        self.emod_on = law == "e_modification"
         self._gain = None if self._diag is None else self._diag + self.gamma_extra
         self.proj_box = law == "projection" and self.w_min is not None
         self.proj_ball = law == "projection" and radius is not None
@@ -182,11 +217,24 @@ class NeuralNetwork:
     def reset(self) -> None:
         self.w = self._project(list(self.w0))
 
-    def update(self, grad: Sequence[Any], dt: float, y_norm2: Any = 0.0) -> None:
+    def dead_zone_error(self, e: Sequence[Any]) -> tuple[Any, Any, Any]:
+        """The error the law learns from, through the dead zone: ``e_i - clip(e_i, -d_i, d_i)``
+        per axis (zero inside, the excess outside). A kernel (floats or (N,) arrays)."""
+        d = self.dead_zone
+        assert d is not None
+        clip = self.xp.clip
+        return (
+            e[0] - clip(e[0], -d[0], d[0]),
+            e[1] - clip(e[1], -d[1], d[1]),
+            e[2] - clip(e[2], -d[2], d[2]),
+        )
+
+    def update(self, grad: Sequence[Any], dt: float, y_norm2: Any = 0.0, e_norm: Any = 0.0) -> None:
         """One explicit Euler step of the learning law; ``grad`` is ``Y^T e_c`` (n values).
 
-        ``y_norm2`` is ``||Y||^2`` (Frobenius), used by the normalised law only. A kernel:
-        weights and gradient are floats or (N,) arrays, as ``xp`` is bound.
+        ``y_norm2`` is ``||Y||^2`` (Frobenius), used by the normalised law only; ``e_norm`` is
+        ``||e_c||`` (of the error ``grad`` was formed with), used by e-modification only. A
+        kernel: weights and gradient are floats or (N,) arrays, as ``xp`` is bound.
         """
         if not self.learning or dt <= 0.0:
             return
@@ -195,6 +243,9 @@ class NeuralNetwork:
         if self.sigma_on:
             s = self.sigma
             grad = [gi - s * wi for gi, wi in zip(grad, w, strict=True)]
+        elif self.emod_on:  # the leak sigma_e ||e_c|| (W - W_0)
+            k = self.sigma_e * e_norm
+            grad = [gi - k * (wi - ri) for gi, wi, ri in zip(grad, w, self.w0, strict=True)]
         gain = self._gain
         if gain is not None:  # diagonal Gamma (with the extra gains)
             new = [wi + h * ki * gi for wi, ki, gi in zip(w, gain, grad, strict=True)]

@@ -15,7 +15,8 @@ One step, in order:
    nu_c (:func:`~asvpilot.control.kinematic.reference_velocity_xp`; deviations item 27),
    which no measured velocity enters;
 6. actuator saturation of tau_cmd;
-7. the learning law updates W (explicit Euler over dt).
+7. the learning law updates W (explicit Euler over dt), from e_c after the anti-windup and
+   the dead zone (if any; :mod:`.learning`).
 
 **Anti-windup** (what the learning law sees while an actuator is clipped):
 
@@ -242,6 +243,8 @@ class NNController:
         tau, sat, act = self.saturation.limit(xp, cmd[0], cmd[1], cmd[2], nu)
         e_l = self._aw(self, xp, e_c, sat, tau, cmd, w, dt)
         if net.learning:
+            if net.dz_on:
+                e_l = net.dead_zone_error(e_l)
             grad: Sequence[Any] = regressor_transpose_dot(nu, nu_c, nu_c_dot, e_l)
             if self.n_extra:
                 l1, l2, l3 = e_l
@@ -251,7 +254,10 @@ class NNController:
             if net.normalised:
                 f = f1 + f2 + f3
                 y2 = _paper_norm2(nu, nu_c, nu_c_dot) + _dot(f, f)
-            net.update(grad, dt, y2)
+            en: Any = 0.0
+            if net.emod_on:
+                en = xp.sqrt(e_l[0] * e_l[0] + e_l[1] * e_l[1] + e_l[2] * e_l[2])
+            net.update(grad, dt, y2, en)
         wt = tuple(net.w)
         return StepReport(cmd, tau, e, e_c, nu_c, xp.sqrt(_dot(wt, wt)), wt, sat, act)
 

@@ -60,6 +60,7 @@ _OPTION_CONFIGS = {
     ("nu_c_dot", "numeric"): {},
     ("learning_law", "paper38"): {},
     ("learning_law", "sigma"): {"sigma": 0.05},
+    ("learning_law", "e_modification"): {"sigma_e": 1.0},
     ("learning_law", "projection"): {"projection": {"radius": 0.005}},
     ("robust", "paper"): {"K_d": 1.0},
     ("robust", "sign"): {},
@@ -523,3 +524,156 @@ def test_damping_feedforward_is_the_nominal_damping_at_the_reference_velocity(
         assert np.allclose(np.subtract(a2, b2), want, rtol=1e-9, atol=1e-12)
     spec = load_dataclass(NNAsSpecifiedConfig, {"type": "nn_as_specified"}, source="t")
     assert not spec.damping_feedforward
+
+
+# --- dead zone and e-modification (issue 18: learning that does not drift under noise) ---
+
+
+def test_dead_zone_soft_thresholds_each_axis() -> None:
+    net = NeuralNetwork(gamma=[1.0] * 9, dead_zone=(0.01, 0.02, 0.001))
+    got = net.dead_zone_error((0.03, -0.005, -0.004))
+    assert got == pytest.approx((0.02, 0.0, -0.003), abs=1e-15)
+    assert net.dead_zone_error((0.01, -0.02, 0.001)) == (0.0, 0.0, 0.0)  # the edge is inside
+    with pytest.raises(ValueError, match="dead zone"):
+        NeuralNetwork(gamma=[1.0] * 9, dead_zone=(0.01, -0.02, 0.0))
+
+
+def _paper_nn(**given: object) -> NNController:
+    """The paper's pieces only (no clipping: anti-windup off), so W_dot = Gamma Y^T e."""
+    opts = {"type": "nn", **PAPER_ONLY, "anti_windup": "off", **given}
+    ctl = build_controller(load_dataclass(NNConfig, opts, source="test"))
+    assert isinstance(ctl, NNController)
+    return ctl
+
+
+def _y_and_e_c(eta, nu, ref, dt):  # type: ignore[no-untyped-def]
+    """Y (18) and e_c (15) at one step, by the matrix oracle of the regressor."""
+    e = body_error(*eta, ref)
+    nu_c, nu_c_dot = KinematicLaw((3.0, 3.0, 0.3), shaping="saturate").command(e, nu, ref, dt)
+    return np.array(regressor(nu, nu_c, nu_c_dot)), np.array(nu_c) - np.array(nu)
+
+
+def test_dead_zone_freezes_w_inside_and_learns_the_excess_outside() -> None:
+    """Inside the zone (every |e_c,i| <= d_i) W does not move; outside it moves by
+    Gamma Y^T (e_c - clip(e_c, -d, d)) dt, not by the full e_c."""
+    eta, nu, ref, dt = (1.0, 8.0, 0.4), (0.3, -0.1, 0.05), TRAJ.reference(10.0), 0.01
+    y, e_c = _y_and_e_c(eta, nu, ref, dt)
+    wide = _paper_nn(dead_zone=(abs(e_c) + 1e-6).tolist())
+    assert wide.step(eta, nu, ref, dt).w == (0.0,) * 9
+    d = 0.5 * abs(e_c)
+    narrow = _paper_nn(dead_zone=d.tolist())
+    plain = _paper_nn()
+    got = np.array(narrow.step(eta, nu, ref, dt).w)
+    full = np.array(plain.step(eta, nu, ref, dt).w)
+    want = dt * y.T @ (e_c - np.clip(e_c, -d, d))
+    assert np.allclose(got, want, rtol=1e-12, atol=1e-15)
+    assert np.allclose(full, dt * y.T @ e_c, rtol=1e-12, atol=1e-15)
+    assert not np.allclose(got, full)
+
+
+def test_e_modification_leak_scales_with_the_error_norm_and_pulls_to_w0() -> None:
+    """W_dot = Gamma (Y^T e_c - sigma_e ||e_c|| (W - W_0)): with no gradient, one step moves
+    W towards W_0 by dt Gamma sigma_e ||e_c|| (W - W_0): twice the error, twice the leak; at
+    W = W_0 or ||e_c|| = 0 no leak at all."""
+    w0 = [0.5] * 9
+    steps = []
+    for e_norm in (0.0, 0.1, 0.2):
+        net = NeuralNetwork(gamma=[2.0] * 9, w0=w0, law="e_modification", sigma_e=3.0)
+        net.w = [1.5] * 9
+        net.update((0.0,) * 9, 0.01, e_norm=e_norm)
+        steps.append(1.5 - net.w[0])
+    assert steps[0] == 0.0
+    assert steps[1] == pytest.approx(0.01 * 2.0 * 3.0 * 0.1 * 1.0, rel=1e-12)
+    assert steps[2] == pytest.approx(2.0 * steps[1], rel=1e-12)
+    at_w0 = NeuralNetwork(gamma=[2.0] * 9, w0=w0, law="e_modification", sigma_e=3.0)
+    at_w0.update((0.0,) * 9, 0.01, e_norm=0.3)
+    assert at_w0.w == w0
+    with pytest.raises(ValueError, match="sigma_e"):
+        NeuralNetwork(gamma=[1.0] * 9, law="e_modification")
+
+
+def test_e_modification_bounds_w_under_a_persistent_unexcited_gradient() -> None:
+    """A gradient that never averages out (what noise leaves along a direction the reference
+    does not excite) at a steady error: the paper's (38) integrates it without bound; the
+    e-modified law settles at W_0 + g / (sigma_e ||e_c||)."""
+    g, e_norm, s_e = 0.002, 0.01, 2.0
+    paper = NeuralNetwork(gamma=[1.0] * 9)
+    emod = NeuralNetwork(gamma=[1.0] * 9, law="e_modification", sigma_e=s_e)
+    for _ in range(200_000):  # 2000 s at 100 Hz
+        paper.update((g,) * 9, 0.01, e_norm=e_norm)
+        emod.update((g,) * 9, 0.01, e_norm=e_norm)
+    assert paper.w[0] == pytest.approx(g * 2000.0, rel=1e-9)  # 4.0 and still growing
+    assert emod.w[0] == pytest.approx(g / (s_e * e_norm), rel=1e-6)  # 0.1
+    assert max(emod.w) < 0.03 * max(paper.w)
+
+
+def test_e_modification_in_the_controller_uses_the_norm_of_e_c() -> None:
+    """The controller passes ||e_c|| of the error it learns from: from W = W_0 + 1, one step
+    of the e-modified controller is the paper's step minus dt sigma_e ||e_c|| (W - W_0)."""
+    eta, nu, ref, dt = (1.0, 8.0, 0.4), (0.3, -0.1, 0.05), TRAJ.reference(10.0), 0.01
+    _, e_c = _y_and_e_c(eta, nu, ref, dt)
+    plain = _paper_nn(w0=[0.2] * 9)
+    emod = _paper_nn(w0=[0.2] * 9, learning_law="e_modification", sigma_e=4.0)
+    for c in (plain, emod):
+        c.network.w = [1.2] * 9
+    a = np.array(plain.step(eta, nu, ref, dt).w)
+    b = np.array(emod.step(eta, nu, ref, dt).w)
+    assert np.allclose(a - b, dt * 4.0 * np.linalg.norm(e_c) * 1.0, rtol=1e-9)
+
+
+def test_dead_zone_and_e_modification_batch_equals_scalar_bit_for_bit() -> None:
+    """The two laws are kernels: stacked (N,) arrays with a different gain per vessel give the
+    scalar controllers' forces and weights to the last bit (numpy bound to libm's tanh)."""
+    from asvpilot.control.xp import NumpyNamespace
+    from asvpilot_sim.batch.controllers import BatchController, RefArrays
+
+    def libm_tanh(a: object) -> object:
+        arr = np.asarray(a, dtype=float)
+        return np.array([math.tanh(x) for x in arr.ravel()]).reshape(arr.shape)
+
+    variants = [
+        [{"dead_zone": [0.01, 0.02, 0.002]}, {"dead_zone": [0.05, 0.001, 0.01]}],
+        [
+            {"learning_law": "e_modification", "sigma_e": 0.3},
+            {"learning_law": "e_modification", "sigma_e": 2.0},
+        ],
+        [
+            {"learning_law": "e_modification", "sigma_e": 0.3, "dead_zone": [0.01, 0.01, 0.001]},
+            {"learning_law": "e_modification", "sigma_e": 1.0, "dead_zone": [0.02, 0.0, 0.004]},
+        ],
+    ]
+    rng = np.random.default_rng(18)
+    hi = np.array([[8.0, 4.0, 2.5], [3.0, 1.0, 0.4]])
+    for pair in variants:
+        cfgs = [_nn(name="v", nu_max=[1.0, 0.5, 0.4], **v) for v in pair]
+        batch = BatchController(cfgs, -hi, hi, xp=NumpyNamespace(tanh=libm_tanh))
+        scalars = [
+            build_controller(c, Saturation(tau_min=tuple(-hi[i]), tau_max=tuple(hi[i])))
+            for i, c in enumerate(cfgs)
+        ]
+        moved = False
+        for _ in range(150):
+            st = rng.normal(size=(6, 2)) * np.array([[3.0], [3.0], [2.0], [0.5], [0.2], [0.2]])
+            rf = rng.normal(size=(11, 2))
+            rep = batch.ctl.step(tuple(st[:3]), tuple(st[3:]), RefArrays(*rf), 0.02)
+            for i, ctl in enumerate(scalars):
+                one = ctl.step(
+                    tuple(float(x) for x in st[:3, i]), tuple(float(x) for x in st[3:, i]),
+                    RefArrays(*(float(x) for x in rf[:, i])), 0.02,
+                )  # fmt: skip
+                for a, b in ((rep.tau_cmd, one.tau_cmd), (rep.tau, one.tau), (rep.w, one.w)):
+                    got = [float(np.broadcast_to(x, (2,))[i]) for x in a]
+                    assert got == list(b), pair
+                moved = moved or any(w != 0.0 for w in one.w)
+        assert moved
+
+
+def test_dead_zone_and_e_modification_config_errors_name_the_key() -> None:
+    from asvpilot.config import ConfigError
+
+    with pytest.raises(ConfigError, match=r"dead_zone\[2\]"):
+        _nn(dead_zone=[0.01, 0.01, -0.001])
+    with pytest.raises(ConfigError, match="sigma_e"):
+        _nn(learning_law="e_modification")
+    with pytest.raises(ConfigError, match="sigma_e"):
+        _nn(learning_law="e_modification", sigma_e=-1.0)
