@@ -5,10 +5,10 @@ drift under noise?").
 
 Each VARIANT is ``label=JSON`` (or bare JSON): keys added to the preset's default-NN entry
 (for example ``dz=' {"dead_zone": [0.004, 0.004, 0.002]}'``; ``{}`` is the entry as shipped).
-Every variant and the preset's reference entries run as vessels of one batch per preset
-(:func:`asvpilot_sim.batch.runner.run_batch`: the scalar controllers and the scenario's own
-seeded sensors and estimator, stepped on arrays). Variants that differ only in numbers share
-one stacked controller, so a gain scan costs little more than one run.
+The preset's reference entries and every variant run one after another through the offline
+runner (:func:`asvpilot_sim.scenario.run_controller`, the scenario's own seeded sensors and
+estimator), as ``asvpilot-sim run`` runs them. (A batch of a few vessels costs more CPU than
+the scalar runs: numpy's per-call overhead on arrays of 2-10 elements.)
 
 Per vessel it prints the steady-state RMS [m], tau TV per axis, and where the preset asks:
 ||W|| at 500 / 1000 / 1500 / 2000 s and its growth from 1000 to 2000 s (``rtk-long``); tau TV
@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,9 +30,7 @@ from typing import Any
 import numpy as np
 
 from asvpilot.config import load_dataclass, load_yaml_file
-from asvpilot.runlog import COLUMNS
-from asvpilot_sim.batch.runner import run_batch
-from asvpilot_sim.scenario import ScenarioConfig
+from asvpilot_sim.scenario import ScenarioConfig, metrics, run_controller
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "config/scenarios"
 
@@ -57,7 +56,6 @@ PRESETS: dict[str, Preset] = {
     "lawnmower": Preset("realistic-lawnmower", "nn_default", ("smc", "smc_bl01")),
     "square": Preset("realism-square", "nn", ("smc", "smc_bl01")),
 }
-_COL = {c: i for i, c in enumerate(COLUMNS)}
 
 
 def parse_variant(arg: str) -> tuple[str, dict[str, Any]]:
@@ -71,26 +69,11 @@ def parse_variant(arg: str) -> tuple[str, dict[str, Any]]:
     return label.strip(), keys
 
 
-def _group(keys: dict[str, Any]) -> str:
-    """The batch group of a variant: the keys it sets and every non-numeric value (variants
-    that differ only in numbers stack into one controller)."""
-
-    def shape(v: Any) -> Any:
-        if isinstance(v, bool | str) or v is None:
-            return v
-        if isinstance(v, int | float):
-            return "#"
-        if isinstance(v, list):
-            return [shape(x) for x in v]
-        return {k: shape(x) for k, x in sorted(v.items())}
-
-    return "v:" + json.dumps({k: shape(v) for k, v in sorted(keys.items())})
-
-
 def run_preset(
     key: str, variants: list[tuple[str, dict[str, Any]]], duration: float | None = None
 ) -> list[dict[str, Any]]:
-    """One batch of the preset ``key``: its reference entries, then every variant."""
+    """The preset ``key``: its reference entries, then every variant (the offline runner,
+    :func:`asvpilot_sim.scenario.run_controller`, one controller at a time)."""
     pre = PRESETS[key]
     path = SCENARIOS / f"{pre.file}.yaml"
     data = load_yaml_file(path)
@@ -101,33 +84,48 @@ def run_preset(
              enumerate(variants)]  # fmt: skip
     data["controllers"] = [c for _, c in rows]
     cfg = load_dataclass(ScenarioConfig, data, source=str(path))
-    groups = [n for n in pre.references] + [_group(keys) for _, keys in variants]
-    ctls = [dataclasses.replace(c, name=g) for c, g in zip(cfg.controllers, groups, strict=True)]
     if pre.rate_hz is not None:
         cfg = dataclasses.replace(cfg, control_rate_hz=pre.rate_hz)
     if duration is not None:
         cfg = dataclasses.replace(cfg, duration=duration)
-    res = run_batch([cfg] * len(rows), ctls, trace=range(len(rows)))
     out = []
-    ss0 = cfg.duration / 3.0
-    for i, (label, _) in enumerate(rows):
-        m = res.metrics
-        tr = res.traces[i]
-        t = tr[:, _COL["t"]]
+    for (label, _), ctl in zip(rows, cfg.controllers, strict=True):
+        log = run_controller(cfg, ctl)
+        m = metrics(log, cfg)
+        t = log.column("t")
         fig: dict[str, Any] = {
             "label": label,
-            "rms": float(m["rms_error_norm_ss"][i]),
-            "tv": [float(m[f"tau_tv_{a}"][i]) for a in "uvr"],
-            "diverged": bool(res.diverged[i]),
+            "rms": float(m["rms_error_norm_ss"]),
+            "tv": [float(x) for x in m["tau_tv"]],
+            "diverged": bool(m["diverged"]),
         }
-        ss = t >= ss0
-        tau = tr[ss][:, [_COL["tau_u"], _COL["tau_v"], _COL["tau_r"]]]
+        ss = t >= cfg.duration / 3.0
+        tau = np.column_stack([log.column(c) for c in ("tau_u", "tau_v", "tau_r")])[ss]
         fig["second_diff"] = np.sqrt(np.mean(np.diff(tau, n=2, axis=0) ** 2, axis=0)).tolist()
-        w = tr[:, _COL["w_norm"]]
+        w = log.column("w_norm")
         marks = [x for x in (500.0, 1000.0, 1500.0, 2000.0) if x <= cfg.duration]
         fig["w_at"] = [float(w[np.argmin(abs(t - x))]) for x in marks]
         out.append(fig)
+        _print(key, fig, out[0] if pre.references[:1] == ("smc",) else None)
     return out
+
+
+def _print(key: str, f: dict[str, Any], smc: dict[str, Any] | None) -> None:
+    line = f"{key:10s} {f['label']:28s} rms {f['rms']:.5f}  tv " + ", ".join(
+        f"{x:.3g}" for x in f["tv"]
+    )
+    if f["diverged"]:
+        line += "  DIVERGED"
+    if key.startswith("circle@"):
+        if smc is not None and f is not smc:
+            ratio = [x / s if s else math.inf for x, s in zip(f["tv"], smc["tv"], strict=True)]
+            line += "  tv/smc " + ", ".join(f"{x:.2f}" for x in ratio)
+        line += "  d2 " + ", ".join(f"{x:.1e}" for x in f["second_diff"])
+    if len(f["w_at"]) == 4:
+        w = f["w_at"]
+        line += "  W " + " ".join(f"{x:.3f}" for x in w)
+        line += f"  growth {100.0 * (w[3] - w[1]) / w[1]:+.1f} %"
+    print(line, flush=True)
 
 
 def main(argv: list[str]) -> int:
@@ -138,25 +136,7 @@ def main(argv: list[str]) -> int:
     a = ap.parse_args(argv)
     variants = [parse_variant(v) for v in a.variants or ["{}"]]
     for key in a.presets.split(","):
-        figs = run_preset(key, variants, a.duration)
-        smc = next((f for f in figs if f["label"] == "smc"), None)
-        print(f"== {key}")
-        for f in figs:
-            line = f"{f['label']:40s} rms {f['rms']:.5f}  tv " + ", ".join(
-                f"{x:.3g}" for x in f["tv"]
-            )
-            if f["diverged"]:
-                line += "  DIVERGED"
-            if key.startswith("circle@"):
-                if smc is not None and f is not smc:
-                    ratio = [x / s for x, s in zip(f["tv"], smc["tv"], strict=True)]
-                    line += "  tv/smc " + ", ".join(f"{x:.2f}" for x in ratio)
-                line += "  d2 " + ", ".join(f"{x:.1e}" for x in f["second_diff"])
-            if len(f["w_at"]) == 4:
-                w = f["w_at"]
-                line += "  W " + " ".join(f"{x:.3f}" for x in w)
-                line += f"  growth {100.0 * (w[3] - w[1]) / w[1]:+.1f} %"
-            print(line, flush=True)
+        run_preset(key, variants, a.duration)
     return 0
 
 
