@@ -136,6 +136,7 @@ AS_SPECIFIED: dict[str, Any] = {
     "discrete_limit": 0.0,
     "inertia_feedforward": False,
     "damping_feedforward": False,
+    "learning_law": "paper38",
 }
 
 
@@ -182,13 +183,14 @@ class NNConfig:
         doc="learning gain of (38): number (x I_9), 9 diagonal values or 9x9",
     )
     learning_law: Literal["paper38", "sigma", "e_modification", "projection"] = param(
-        "paper38",
+        "e_modification",
         doc="paper38: W_dot = Gamma Y^T e_c (38); sigma: minus sigma W; e_modification: minus "
-        "sigma_e ||e_c|| (W - w0); projection: box/ball",
+        "sigma_e ||e_c|| (W - w0), the default (docs/deviations.md item 28); projection: "
+        "box/ball",
     )
     sigma: float = param(0.0, ge=0.0, doc="sigma-modification gain (learning_law: sigma)")
     sigma_e: float = param(
-        0.0,
+        0.01,
         ge=0.0,
         doc="e-modification gain (learning_law: e_modification): the leak towards w0 per unit "
         "of ||e_c||",
@@ -295,8 +297,9 @@ class NNConfig:
 class NNAsSpecifiedConfig(NNConfig):
     """The NN controller as first specified: ``type: nn`` with the defaults it had before
     issue 13 (whole-command tanh bound, paper regressor (18) only, no bias, no box,
-    K_d 0.5, eps 0.05). The presets that compare with the paper and the independent
-    reference use it; every key keeps its meaning (deviations.md item 22)."""
+    K_d 0.5, eps 0.05, the paper's learning law (38)). The presets that compare with the
+    paper and the independent reference use it; every key keeps its meaning (deviations.md
+    items 22, 28)."""
 
     type: Literal["nn_as_specified"] = param(doc="controller kind")  # type: ignore[assignment]
     name: str = param("nn_as_specified", doc="label used for output files and tables")
@@ -346,6 +349,12 @@ class NNAsSpecifiedConfig(NNConfig):
         False,
         doc="add the nominal damping feed-forward (docs/deviations.md item 27); false as first "
         "specified",
+    )
+    learning_law: Literal["paper38", "sigma", "e_modification", "projection"] = param(
+        "paper38",
+        doc="paper38: W_dot = Gamma Y^T e_c (38), as first specified; sigma: minus sigma W; "
+        "e_modification: minus sigma_e ||e_c|| (W - w0) (docs/deviations.md item 28); "
+        "projection: box/ball",
     )
 
 

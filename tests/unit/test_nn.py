@@ -43,6 +43,7 @@ def _random_inputs(rng: random.Random):  # type: ignore[no-untyped-def]
 
 #: The options of the paper's controller alone (what the numpy oracle implements).
 PAPER_ONLY = {
+    "learning_law": "paper38",
     "command_shaping": "saturate",
     "regressor_damping": "linear",
     "regressor_bias": "none",
@@ -674,6 +675,6 @@ def test_dead_zone_and_e_modification_config_errors_name_the_key() -> None:
     with pytest.raises(ConfigError, match=r"dead_zone\[2\]"):
         _nn(dead_zone=[0.01, 0.01, -0.001])
     with pytest.raises(ConfigError, match="sigma_e"):
-        _nn(learning_law="e_modification")
+        _nn(learning_law="e_modification", sigma_e=0.0)
     with pytest.raises(ConfigError, match="sigma_e"):
         _nn(learning_law="e_modification", sigma_e=-1.0)
