@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 
 from asvpilot.refmodel import ReferenceModel
-from asvpilot.runlog import COLUMNS
 from asvpilot_sim.scenario import (
     ScenarioConfig,
     load_scenario,
@@ -82,29 +81,24 @@ def test_default_nn_under_rtk_noise_without_the_estimator_reverses_its_thrusters
 @pytest.mark.slow
 def test_default_nn_weights_do_not_drift_under_rtk_noise() -> None:
     """realism-circle-rtk-long (the RTK noise, 2000 s, behind the estimator): the default
-    learning law keeps ||W|| growth below 5 % from 1000 to 2000 s; the paper's (38) in the
-    same batch grows by more (measured +5.4 %: W walks along the direction in which u_c and
-    the constant bias are collinear on a circle; docs/results.md "Does W drift under
-    noise?"). Both vessels in one batch (the scalar controllers stepped on arrays)."""
-    from asvpilot_sim.batch.runner import run_batch
-
+    learning law (e-modification, deviations item 28) keeps ||W|| growth below 5 % from 1000
+    to 2000 s; the paper's (38) in the same scenario grows by more (measured +5.4 %: W walks
+    along the direction in which u_c and the constant bias are collinear on a circle;
+    docs/results.md "Does W drift under noise?")."""
     cfg = load_scenario(SCENARIOS / "realism-circle-rtk-long.yaml")
     nn = next(c for c in cfg.controllers if c.name == "nn")
-    paper = dataclasses.replace(
-        nn, name="paper38", learning_law="paper38", dead_zone=(0.0, 0.0, 0.0)
-    )
-    res = run_batch([cfg, cfg], [nn, paper], trace=(0, 1))
-    col = COLUMNS.index("w_norm")
+    paper = dataclasses.replace(nn, name="paper38", learning_law="paper38")
     growth = []
-    for i in (0, 1):
-        tr = res.traces[i]
-        k1000, k2000 = (int(np.argmin(abs(tr[:, 0] - x))) for x in (1000.0, 2000.0))
-        w1, w2 = tr[k1000, col], tr[k2000, col]
+    for ctl in (nn, paper):
+        log = run_controller(cfg, ctl)
+        t, w = log.column("t"), log.column("w_norm")
+        w1, w2 = (float(w[np.argmin(abs(t - x))]) for x in (1000.0, 2000.0))
         growth.append((w2 - w1) / w1)
-    assert not res.diverged.any()
+        m = metrics(log, cfg)
+        assert not m["diverged"]
+        assert m["rms_error_norm_ss"] <= 0.010
     assert growth[0] < 0.05, growth
     assert growth[1] > 0.05, growth
-    assert res.metrics["rms_error_norm_ss"][0] <= 0.010
 
 
 def _reference_within_its_limits(cfg: ScenarioConfig) -> None:
