@@ -22,11 +22,17 @@ approximate the parameter vector theta. The printed law (25)/(37) contains
 
 Independently of the law, an optional **dead zone** ``d = (d_u, d_v, d_r)`` acts on the error
 the law learns from (after the anti-windup): each component is soft-thresholded,
-``e_i - clip(e_i, -d_i, d_i)`` (:meth:`NeuralNetwork.dead_zone_error`): no update while every
-``|e_c,i| <= d_i``, and outside the zone the error minus the threshold (the continuous dead
-zone of Slotine & Li 1991, sec. 8.7, in place of Peterson & Narendra's switch: the step
-is as continuous in e_c as e_c itself, so noise near the threshold does not switch the
-whole learning step on and off). ``||e_c||`` of e-modification is taken of the same error.
+``e_i - clip(e_i, -d_i, d_i)`` (:meth:`NeuralNetwork.dead_zone_error`), so an axis inside its
+zone contributes nothing to the update (W stands still while all three are inside) and one
+outside contributes its excess over the threshold. This is the continuous dead zone (Slotine
+& Li 1991, ch. 8) rather than the switched one (Peterson & Narendra 1982): the step is as
+continuous in e_c as e_c itself, so noise near the threshold does not switch the whole
+learning step on and off. ``||e_c||`` of e-modification is taken of the same error. The
+threshold is in the units of e_c; to stop a noise-driven walk it must sit above e_c's noise
+(behind the estimator on realism-circle-rtk: std 0.008 / 0.010 m/s, 0.0011 rad/s).
+
+``type: nn`` learns with e-modification, ``sigma_e = 0.01`` (docs/deviations.md item 28);
+``type: nn_as_specified`` with (38).
 
 Beyond the nine weights of (22), the network may carry extra weights for extra regressor
 columns (nonlinear damping, bias; :func:`asvpilot.control.regressor.extra_features`), each with
