@@ -30,7 +30,8 @@ from typing import Any
 import numpy as np
 
 from asvpilot.config import load_dataclass, load_yaml_file
-from asvpilot_sim.scenario import ScenarioConfig, metrics, run_controller
+from asvpilot.control.nn import NNController
+from asvpilot_sim.scenario import ScenarioConfig, metrics, run_controller, scenario_reference
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "config/scenarios"
 
@@ -46,6 +47,7 @@ class Preset:
 
 
 PRESETS: dict[str, Preset] = {
+    "rtk": Preset("realism-circle-rtk", "nn", ()),
     "rtk-long": Preset("realism-circle-rtk-long", "nn", ()),
     **{
         f"circle@{r:g}": Preset("realistic-circle", "nn_default", ("smc",), r)
@@ -128,12 +130,47 @@ def _print(key: str, f: dict[str, Any], smc: dict[str, Any] | None) -> None:
     print(line, flush=True)
 
 
+def ec_noise(key: str, duration: float = 60.0) -> None:
+    """Mean and std per axis of the e_c the preset's NN sees, started on the reference at its
+    speed (no approach transient), over the last two thirds of ``duration``: the noise a dead
+    zone's threshold and e-modification's leak are placed on."""
+    pre = PRESETS[key]
+    cfg = load_dataclass(ScenarioConfig, load_yaml_file(SCENARIOS / f"{pre.file}.yaml"),
+                         source=pre.file)  # fmt: skip
+    ref = scenario_reference(cfg).reference(0.0)
+    init = dataclasses.replace(
+        cfg.initial, eta=(ref.x_d, ref.y_d, ref.psi_d), nu=(ref.u_d, 0.0, ref.r_d)
+    )
+    cfg = dataclasses.replace(cfg, initial=init, duration=duration)
+    seen: list[tuple[float, float, float]] = []
+    step = NNController.step
+
+    def recording(self: NNController, eta: Any, nu: Any, ref: Any, dt: float) -> Any:
+        rep = step(self, eta, nu, ref, dt)
+        seen.append(rep.e_c)
+        return rep
+
+    NNController.step = recording  # type: ignore[method-assign]
+    try:
+        run_controller(cfg, next(c for c in cfg.controllers if c.name == pre.nn))
+    finally:
+        NNController.step = step  # type: ignore[method-assign]
+    e = np.array(seen)[len(seen) // 3 :]
+    print(f"{key}: e_c mean {np.round(e.mean(0), 5).tolist()} std {np.round(e.std(0), 5).tolist()}"
+          f" ||e_c|| RMS {float(np.sqrt((e**2).sum(1).mean())):.4f}")  # fmt: skip
+
+
 def main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(prog="python -m tools.learning_laws", description=__doc__)
     ap.add_argument("--presets", default="rtk-long", help=",".join(PRESETS))
     ap.add_argument("--duration", type=float, default=None, help="override (quick checks)")
+    ap.add_argument("--ec-noise", action="store_true", help="e_c's noise of each preset's NN")
     ap.add_argument("variants", nargs="*", default=["{}"])
     a = ap.parse_args(argv)
+    if a.ec_noise:
+        for key in a.presets.split(","):
+            ec_noise(key)
+        return 0
     variants = [parse_variant(v) for v in a.variants or ["{}"]]
     for key in a.presets.split(","):
         run_preset(key, variants, a.duration)
