@@ -78,6 +78,29 @@ def test_default_nn_under_rtk_noise_without_the_estimator_reverses_its_thrusters
     assert nn["tau_tv"][0] > 20.0 and nn["tau_tv"][1] > 20.0
 
 
+@pytest.mark.slow
+def test_default_nn_weights_do_not_drift_under_rtk_noise() -> None:
+    """realism-circle-rtk-long (the RTK noise, 2000 s, behind the estimator): the default
+    learning law (e-modification, deviations item 28) keeps ||W|| growth below 5 % from 1000
+    to 2000 s; the paper's (38) in the same scenario grows by more (measured +5.4 %: W walks
+    along the direction in which u_c and the constant bias are collinear on a circle;
+    docs/results.md "Does W drift under noise?")."""
+    cfg = load_scenario(SCENARIOS / "realism-circle-rtk-long.yaml")
+    nn = next(c for c in cfg.controllers if c.name == "nn")
+    paper = dataclasses.replace(nn, name="paper38", learning_law="paper38")
+    growth = []
+    for ctl in (nn, paper):
+        log = run_controller(cfg, ctl)
+        t, w = log.column("t"), log.column("w_norm")
+        w1, w2 = (float(w[np.argmin(abs(t - x))]) for x in (1000.0, 2000.0))
+        growth.append((w2 - w1) / w1)
+        m = metrics(log, cfg)
+        assert not m["diverged"]
+        assert m["rms_error_norm_ss"] <= 0.010
+    assert growth[0] < 0.05, growth
+    assert growth[1] > 0.05, growth
+
+
 def _reference_within_its_limits(cfg: ScenarioConfig) -> None:
     """The reference the controllers were given is the model's, inside its limits over the
     run (1 % on the yaw rate between internal steps, as tests/unit/test_refmodel.py)."""

@@ -136,6 +136,7 @@ AS_SPECIFIED: dict[str, Any] = {
     "discrete_limit": 0.0,
     "inertia_feedforward": False,
     "damping_feedforward": False,
+    "learning_law": "paper38",
 }
 
 
@@ -181,10 +182,28 @@ class NNConfig:
         type_doc="number, list of 9 numbers (diagonal) or 9x9 symmetric matrix",
         doc="learning gain of (38): number (x I_9), 9 diagonal values or 9x9",
     )
-    learning_law: Literal["paper38", "sigma", "projection"] = param(
-        "paper38", doc="paper38: W_dot = Gamma Y^T e_c; sigma: minus sigma W; projection: box/ball"
+    learning_law: Literal["paper38", "sigma", "e_modification", "projection"] = param(
+        "e_modification",
+        doc="paper38: W_dot = Gamma Y^T e_c (38); sigma: minus sigma W; e_modification: minus "
+        "sigma_e ||e_c|| (W - w0), the default (docs/deviations.md item 28); projection: "
+        "box/ball",
     )
     sigma: float = param(0.0, ge=0.0, doc="sigma-modification gain (learning_law: sigma)")
+    sigma_e: float = param(
+        0.01,
+        ge=0.0,
+        doc="e-modification gain (learning_law: e_modification): the leak towards w0 per unit "
+        "of ||e_c||",
+        unit="s/m",
+    )
+    dead_zone: Vec3 = param(
+        (0.0, 0.0, 0.0),
+        parse=_nonneg3,
+        type_doc=V3 + ", each >= 0",
+        doc="per-axis half-width of the dead zone on the error the law learns from: each "
+        "component of e_c soft-thresholded, e - clip(e, -d, d) (no learning inside); 0 = none",
+        unit="m/s, m/s, rad/s",
+    )
     projection: ProjectionConfig | None = param(None, doc="box/ball for learning_law: projection")
     w0: tuple[float, ...] = param((0.0,) * 9, doc="initial NN weights W(0), 9 values")
     learning: bool = param(True, doc="false freezes W at w0 (the 'Gamma = 0' comparison)")
@@ -266,6 +285,8 @@ class NNConfig:
             raise ValueError(f"w0 needs 9 values, got {len(self.w0)}")
         if self.learning_law == "sigma" and not self.sigma > 0:
             raise ValueError("learning_law 'sigma' needs sigma > 0")
+        if self.learning_law == "e_modification" and not self.sigma_e > 0:
+            raise ValueError("learning_law 'e_modification' needs sigma_e > 0")
         if self.learning_law == "projection" and self.projection is None:
             raise ValueError("learning_law 'projection' needs a 'projection' box or ball")
         if self.robust != "paper" and any(k < 0 for k in self.K_d):
@@ -276,8 +297,9 @@ class NNConfig:
 class NNAsSpecifiedConfig(NNConfig):
     """The NN controller as first specified: ``type: nn`` with the defaults it had before
     issue 13 (whole-command tanh bound, paper regressor (18) only, no bias, no box,
-    K_d 0.5, eps 0.05). The presets that compare with the paper and the independent
-    reference use it; every key keeps its meaning (deviations.md item 22)."""
+    K_d 0.5, eps 0.05, the paper's learning law (38)). The presets that compare with the
+    paper and the independent reference use it; every key keeps its meaning (deviations.md
+    items 22, 28)."""
 
     type: Literal["nn_as_specified"] = param(doc="controller kind")  # type: ignore[assignment]
     name: str = param("nn_as_specified", doc="label used for output files and tables")
@@ -327,6 +349,12 @@ class NNAsSpecifiedConfig(NNConfig):
         False,
         doc="add the nominal damping feed-forward (docs/deviations.md item 27); false as first "
         "specified",
+    )
+    learning_law: Literal["paper38", "sigma", "e_modification", "projection"] = param(
+        "paper38",
+        doc="paper38: W_dot = Gamma Y^T e_c (38), as first specified; sigma: minus sigma W; "
+        "e_modification: minus sigma_e ||e_c|| (W - w0) (docs/deviations.md item 28); "
+        "projection: box/ball",
     )
 
 
@@ -516,6 +544,8 @@ def build_controller(cfg: ControllerConfig, saturation: Limits | None = None) ->
             w0=cfg.w0,
             law=cfg.learning_law,
             sigma=cfg.sigma,
+            sigma_e=cfg.sigma_e,
+            dead_zone=cfg.dead_zone if any(d > 0 for d in cfg.dead_zone) else None,
             w_min=proj.w_min if proj else None,
             w_max=proj.w_max if proj else None,
             center=proj.center if proj else None,
