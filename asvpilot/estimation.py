@@ -65,7 +65,9 @@ __all__ = [
     "estimating",
     "estimating_controller",
     "is_imperfect",
+    "measurement_delays",
     "noise_levels",
+    "sensor_latency",
 ]
 
 
@@ -188,6 +190,18 @@ class EstimatorConfig:
     gate_reset: int = param(
         20, ge=1, doc="rejected position samples in a row after which the filter accepts again"
     )
+    compensate_latency: bool = param(
+        False,
+        doc="latency compensation: update with each sample at the time it describes (now - "
+        "its latency) and predict forward to now with the force applied since",
+    )
+    latency_s: tuple[float, float, float, float] | None = param(
+        None,
+        ge=0.0,
+        doc="age of a position, heading, velocity, yaw-rate sample when it arrives, rounded "
+        "to whole control periods (null: the sensors' latency; used with compensate_latency)",
+        unit="s",
+    )
 
 
 class StateEstimator:
@@ -203,13 +217,21 @@ class StateEstimator:
         Measurement variances of position, heading, velocity, yaw rate.
     gate, gate_reset :
         Position gating (module docstring).
+    delays : 4 ints
+        Age of a position, heading, velocity, yaw-rate sample when it arrives, in steps
+        (latency compensation, module docstring); all 0: none.
     """
 
     __slots__ = (
         "P",
         "b0",
+        "delay",
+        "delays",
         "gate2",
         "gate_reset",
+        "hist_dt",
+        "hist_tau",
+        "hist_z",
         "last",
         "model",
         "n_rejected",
@@ -220,6 +242,7 @@ class StateEstimator:
         "r_rate",
         "r_vel",
         "started",
+        "x_now",
         "xhat",
         "xp",
     )
@@ -237,10 +260,13 @@ class StateEstimator:
         r_rate: float,
         gate: float = 5.0,
         gate_reset: int = 20,
+        delays: tuple[int, int, int, int] = (0, 0, 0, 0),
         xp: Namespace = SCALAR,
     ) -> None:
         if min(r_pos, r_psi, r_vel, r_rate) <= 0.0 or min(sigma_a) <= 0.0:
             raise ValueError("the estimator's noise levels must be > 0")
+        if min(delays) < 0:
+            raise ValueError("the estimator's delays must be >= 0 steps")
         self.model = model
         self.q = tuple(s * s for s in sigma_a)
         self.qb = tuple(s * s for s in sigma_b)
@@ -248,27 +274,35 @@ class StateEstimator:
         self.r_pos, self.r_psi, self.r_vel, self.r_rate = r_pos, r_psi, r_vel, r_rate
         self.gate2 = gate * gate
         self.gate_reset = gate_reset
+        # per measurement component (x, y, psi, u, v, r): its delay in steps
+        p, h, v, r = (int(d) for d in delays)
+        self.delays = (p, p, h, v, v, r)
+        self.delay = max(self.delays)
         self.xp: Namespace = xp
+        self.reset()
+
+    def reset(self) -> None:
         self.started = False
         self.n_rejected: Any = 0.0
         # per axis [q, q_dot, b]; its covariance's upper triangle (00, 01, 02, 11, 12, 22)
         self.xhat: list[Any] = [0.0] * 9
+        self.x_now: list[Any] = self.xhat
         self.P: list[Any] = [[0.0] * 6 for _ in range(3)]
         # the last measurement used per stream: x, y, psi, u, v, r
         self.last: list[Any] = [math.nan] * 6
+        # latency compensation: the arrivals of the last delay + 1 steps (6 values, 6 fresh
+        # flags each, oldest first), the forces applied and the periods of those steps
+        d = self.delay
+        self.hist_z: list[Any] = [[0.0] * 6 + [False] * 6 for _ in range(d + 1)]
+        self.hist_tau: list[Any] = [[0.0, 0.0, 0.0] for _ in range(d + 1)]
+        self.hist_dt: list[Any] = [0.0] * (d + 1)
 
-    def reset(self) -> None:
-        self.started = False
-        self.n_rejected = 0.0
-        self.xhat = [0.0] * 9
-        self.P = [[0.0] * 6 for _ in range(3)]
-        self.last = [math.nan] * 6
-
-    def _start(self, eta: Any, nu: Any) -> None:
+    def _start(self, eta: Any, nu: Any, dt: float) -> None:
         xp = self.xp
         c, s = xp.cos(eta[2]), xp.sin(eta[2])
         vx, vy = c * nu[0] - s * nu[1], s * nu[0] + c * nu[1]
         self.xhat = [eta[0], vx, 0.0, eta[1], vy, 0.0, eta[2], nu[2], 0.0]
+        self.x_now = self.xhat
         rp, rv, b0 = self.r_pos, self.r_vel, self.b0
         self.P = [
             [rp, 0.0, 0.0, rv, 0.0, b0],
@@ -276,22 +310,15 @@ class StateEstimator:
             [self.r_psi, 0.0, 0.0, self.r_rate, 0.0, b0],
         ]
         self.last = [eta[0], eta[1], eta[2], nu[0], nu[1], nu[2]]
+        # the first sample starts the filter (at the filter's time: now - delay); the
+        # delayed streams have nothing older, so they wait for their next sample
+        self.hist_dt = [dt] * (self.delay + 1)
         self.started = True
 
-    def step(self, eta: Any, nu: Any, tau: Any, dt: float, fresh: Any = None) -> tuple[Any, Any]:
-        """Predict over ``dt`` with the force ``tau`` applied since the last step, then update
-        with the fresh streams of (eta, nu); return (eta_hat, nu_hat) (kernel).
-
-        ``fresh``: which of (x, y, psi, u, v, r) are new samples, when the caller knows (the
-        service: a new message stamp); None: a value different from the last one used."""
-        if not self.started:
-            self._start(eta, nu)
-            return self.output()
+    def _predict(self, x: list[Any], tau: Any, dt: Any) -> list[Any]:
+        """The mean of the state ``x`` predicted over ``dt`` with the force ``tau``."""
         xp = self.xp
-        where = xp.where
-        x = self.xhat
-        P = self.P
-        # prediction: acceleration of the nominal model at the estimate
+        # acceleration of the nominal model at the estimate
         psi = x[6]
         c, s = xp.cos(psi), xp.sin(psi)
         u = c * x[1] + s * x[4]
@@ -304,19 +331,49 @@ class StateEstimator:
         acc = (ax, ay, dr)
         h2 = 0.5 * dt * dt
         xn: list[Any] = []
-        Pn: list[Any] = []
         for i in range(3):
             q, qd, bi = x[3 * i], x[3 * i + 1], x[3 * i + 2]
             ai = acc[i] + bi
             xn += [q + dt * qd + h2 * ai, qd + dt * ai, bi]
-            Pn.append(_predict_cov(P[i], dt, self.q[i], self.qb[i]))
         xn[6] = xp.wrap_pi(xn[6])
+        return xn
+
+    def step(self, eta: Any, nu: Any, tau: Any, dt: float, fresh: Any = None) -> tuple[Any, Any]:
+        """Predict over ``dt`` with the force ``tau`` applied since the last step, then update
+        with the fresh streams of (eta, nu); return (eta_hat, nu_hat) (kernel).
+
+        ``fresh``: which of (x, y, psi, u, v, r) are new samples, when the caller knows (the
+        service: a new message stamp); None: a value different from the last one used.
+
+        With delays (latency compensation) the prediction and the update are at the
+        filter's time, ``delay`` steps ago, each stream's sample taken at the step it
+        describes; the output is that estimate predicted to now with the forces applied
+        since (the mean only: the controller takes no covariance)."""
+        if not self.started:
+            self._start(eta, nu, dt)
+            return self.output()
+        xp = self.xp
+        where = xp.where
         # fresh streams: a value different from the last one used
         last = self.last
         z = (eta[0], eta[1], eta[2], nu[0], nu[1], nu[2])
         if fresh is None:
             fresh = [z[k] != last[k] for k in range(6)]
         self.last = [where(fresh[k], z[k], last[k]) for k in range(6)]
+        d = self.delay
+        if d:
+            # the arrivals, forces and periods of steps k - d .. k; a stream delayed by d_s
+            # steps describes the filter's time (k - d) in the arrival of step k - d + d_s
+            self.hist_z = [*self.hist_z[1:], [*z, *fresh]]
+            self.hist_tau = [*self.hist_tau[1:], [tau[0], tau[1], tau[2]]]
+            self.hist_dt = [*self.hist_dt[1:], dt]
+            hz = self.hist_z
+            z = tuple(hz[ds][k] for k, ds in enumerate(self.delays))
+            fresh = [hz[ds][6 + k] for k, ds in enumerate(self.delays)]
+            tau, dt = self.hist_tau[0], self.hist_dt[0]
+        P = self.P
+        xn = self._predict(self.xhat, tau, dt)
+        Pn: list[Any] = [_predict_cov(P[i], dt, self.q[i], self.qb[i]) for i in range(3)]
         # position (with gating), heading
         inn_x = z[0] - xn[0]
         inn_y = z[1] - xn[3]
@@ -351,6 +408,11 @@ class StateEstimator:
         self._update(xn, Pn, 2, 1, z[5] - xn[7], self.r_rate, fresh[5])
         self.xhat = xn
         self.P = Pn
+        # to now: the forces applied after the filter's time, over their periods
+        x_now = xn
+        for j in range(1, d + 1):
+            x_now = self._predict(x_now, self.hist_tau[j], self.hist_dt[j])
+        self.x_now = x_now
         return self.output()
 
     def _update(
@@ -377,9 +439,9 @@ class StateEstimator:
         P[i] = [where(use, new[m], Pi[m]) for m in range(6)]
 
     def output(self) -> tuple[Any, Any]:
-        """(eta_hat, nu_hat) of the current estimate."""
+        """(eta_hat, nu_hat) of the current estimate (predicted to now)."""
         xp = self.xp
-        x = self.xhat
+        x = self.x_now
         c, s = xp.cos(x[6]), xp.sin(x[6])
         return (x[0], x[3], x[6]), (c * x[1] + s * x[4], -s * x[1] + c * x[4], x[7])
 
@@ -408,13 +470,15 @@ class EstimatingController:
     """A controller behind a :class:`StateEstimator`: the estimator sees every measurement
     and the force applied since the previous step, the controller sees the estimate."""
 
-    __slots__ = ("estimator", "inner", "name", "tau")
+    __slots__ = ("estimate", "estimator", "inner", "name", "tau")
 
     def __init__(self, inner: Controller, estimator: StateEstimator) -> None:
         self.inner = inner
         self.estimator = estimator
         self.name = inner.name
         self.tau: list[Any] = [0.0, 0.0, 0.0]
+        self.estimate: tuple[Any, ...] = (math.nan,) * 6
+        """(x, y, psi, u, v, r) the controller was given at the last step (the logs')."""
 
     def reset(self) -> None:
         self.inner.reset()
@@ -438,6 +502,7 @@ class EstimatingController:
     def step(self, eta: Any, nu: Any, ref: Reference, dt: float, fresh: Any = None) -> StepReport:
         """One step (``fresh``: :meth:`StateEstimator.step`'s)."""
         eta_hat, nu_hat = self.estimator.step(eta, nu, self.tau, dt, fresh)
+        self.estimate = (*eta_hat, *nu_hat)
         rep = self.inner.step(eta_hat, nu_hat, ref, dt)
         self.tau = list(rep.tau)
         return rep
@@ -462,23 +527,57 @@ def estimating_controller(
     limits: Limits,
     cfg: EstimatorConfig,
     sensors: SensorsConfig | None,
+    rate_hz: float | None = None,
 ) -> EstimatingController:
-    """The controller ``ctl`` behind the estimator ``cfg`` (its configuration as
-    :func:`behind_estimator` resolves it, the noise levels from ``sensors``)."""
+    """The controller ``ctl`` behind the estimator ``cfg`` at ``rate_hz`` (its configuration
+    as :func:`behind_estimator` resolves it, the noise levels and latency from ``sensors``)."""
     inner = build_controller(behind_estimator(ctl, cfg), limits)
-    return EstimatingController(inner, build_estimator(cfg, **noise_levels(sensors)))
+    est = build_estimator(
+        cfg,
+        dt=None if rate_hz is None else 1.0 / rate_hz,
+        latency=sensor_latency(sensors),
+        **noise_levels(sensors),
+    )
+    return EstimatingController(inner, est)
+
+
+def sensor_latency(cfg: SensorsConfig | None) -> tuple[float, float, float, float]:
+    """The latency of the position, heading, velocity and yaw-rate streams (0 without
+    sensors): the measurement ages the estimator compensates when ``latency_s`` is null."""
+    if cfg is None:
+        return (0.0, 0.0, 0.0, 0.0)
+    p, h, v, r = (s.latency for s in _streams(cfg))
+    return (p, h, v, r)
+
+
+def measurement_delays(
+    cfg: EstimatorConfig, dt: float | None, latency: tuple[float, float, float, float]
+) -> tuple[int, int, int, int]:
+    """The estimator's delay per stream in control periods of ``dt``: 0 without
+    ``compensate_latency``, else ``latency_s`` (null: ``latency``, the sensors') rounded as
+    the sensor model rounds its latency."""
+    if not cfg.compensate_latency:
+        return (0, 0, 0, 0)
+    ages = cfg.latency_s if cfg.latency_s is not None else latency
+    if any(a > 0.0 for a in ages) and (dt is None or dt <= 0.0):
+        raise ValueError("estimator.compensate_latency needs the control period")
+    p, h, v, r = (0 if a <= 0.0 or dt is None else round(a / dt) for a in ages)
+    return (p, h, v, r)
 
 
 def build_estimator(
     cfg: EstimatorConfig,
     *,
+    dt: float | None = None,
+    latency: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0),
     sigma_position: float = 0.02,
     sigma_heading: float = 0.01,
     sigma_velocity: float = 0.02,
     sigma_yaw_rate: float = 0.005,
 ) -> StateEstimator:
-    """The estimator ``cfg`` describes; the keyword noise levels fill the ones it leaves null
-    (the scenario passes its sensors' values)."""
+    """The estimator ``cfg`` describes at the control period ``dt``; the keyword noise
+    levels fill the ones it leaves null and ``latency`` (:func:`sensor_latency`) a null
+    ``latency_s`` (the scenario passes its sensors' values)."""
 
     def pick(v: float | None, d: float) -> float:
         return d if v is None else v
@@ -494,6 +593,7 @@ def build_estimator(
         r_rate=pick(cfg.sigma_yaw_rate, sigma_yaw_rate) ** 2,
         gate=cfg.gate,
         gate_reset=cfg.gate_reset,
+        delays=measurement_delays(cfg, dt, latency),
     )
 
 

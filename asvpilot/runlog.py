@@ -25,6 +25,9 @@ from asvpilot.metrics import TrackingMetrics, error_norm, window_mask
 
 __all__ = [
     "COLUMNS",
+    "ESTIMATE_COLUMNS",
+    "MEASURED_COLUMNS",
+    "NO_ESTIMATE",
     "SEGMENT_COLUMNS",
     "CsvLog",
     "RunningMetrics",
@@ -61,9 +64,22 @@ COLUMNS = (
 )
 
 
-#: The service's CSV: :data:`COLUMNS` plus the tracking segment (1, 2, ... : each entry to
-#: TRACKING starts one; ``t`` is the trajectory time inside it).
-SEGMENT_COLUMNS = (*COLUMNS, "segment")
+#: The state estimate the controller was given behind the state estimator
+#: (:mod:`asvpilot.estimation`): (eta_hat, nu_hat), beside the measurement the row's x..r hold
+#: in the service (the pose received) and the truth they hold offline.
+ESTIMATE_COLUMNS = ("x_hat", "y_hat", "psi_hat", "u_hat", "v_hat", "r_hat")
+
+#: What the sensors reported (the offline runner with ``sensors:``, where x..r are the truth).
+MEASURED_COLUMNS = ("x_meas", "y_meas", "psi_meas", "u_meas", "v_meas", "r_meas")
+
+#: The estimate columns of a row without an estimator (the controller took the measurement).
+NO_ESTIMATE = (math.nan,) * len(ESTIMATE_COLUMNS)
+
+#: The service's CSV: :data:`COLUMNS`, the tracking segment (1, 2, ... : each entry to
+#: TRACKING starts one; ``t`` is the trajectory time inside it), then the estimate
+#: (:data:`ESTIMATE_COLUMNS`; ``nan`` when no estimator runs, so that the file has the same
+#: columns whatever the configuration).
+SEGMENT_COLUMNS = (*COLUMNS, "segment", *ESTIMATE_COLUMNS)
 
 _E = (COLUMNS.index("e_x"), COLUMNS.index("e_y"), COLUMNS.index("e_psi"))
 _TAU = (COLUMNS.index("tau_u"), COLUMNS.index("tau_v"), COLUMNS.index("tau_r"))

@@ -2,10 +2,17 @@
 
 A directory that cannot be created, or a write that fails (disk full), disables that output
 with one warning; control never waits for it (docs/service.md, "Run logs and metrics").
+
+A CSV row is made during the control step, but written after it: inside the event loop
+:meth:`RunOutputs.row` only queues the row and writes the queue from a ``call_soon``
+callback, which runs once the callback that stepped the controller (and sent the setpoint)
+has returned. The queue is bounded (:data:`MAX_PENDING_ROWS`); rows beyond it are counted
+and dropped, never waited for.
 """
 
 from __future__ import annotations
 
+import asyncio
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -13,7 +20,11 @@ from typing import Any
 
 from asvpilot.runlog import SEGMENT_COLUMNS, CsvLog, TlogWriter, write_metrics
 
-__all__ = ["RunOutputs"]
+__all__ = ["MAX_PENDING_ROWS", "RunOutputs"]
+
+#: Rows queued for the CSV at most (seconds of rows at any control rate; the queue is written
+#: at the next turn of the event loop, so it only grows if the loop never turns).
+MAX_PENDING_ROWS = 10_000
 
 
 class RunOutputs:
@@ -24,6 +35,10 @@ class RunOutputs:
         self.run_dir: Path | None = None
         self.csv: CsvLog | None = None
         self.tlog: TlogWriter | None = None
+        self.rows_dropped = 0
+        """Rows dropped because the queue was full (the loop did not turn)."""
+        self._pending: list[tuple[float, ...]] = []
+        self._scheduled = False
 
     def open(self, base: str | None, *, tlog: bool) -> None:
         """Create ``base/<date-time>[-n]`` and open the CSV (and the tlog)."""
@@ -46,8 +61,31 @@ class RunOutputs:
             self.tlog = TlogWriter(d / "traffic.tlog", on_error=self.warn)
 
     def row(self, row: tuple[float, ...]) -> None:
+        """Queue one CSV row; it is written after the current event-loop callback (at once
+        outside an event loop)."""
+        if self.csv is None:
+            return
+        if len(self._pending) >= MAX_PENDING_ROWS:
+            self.rows_dropped += 1
+            return
+        self._pending.append(row)
+        if self._scheduled:
+            return
+        try:
+            loop = asyncio.get_running_loop()
+        except RuntimeError:
+            self.flush_rows()
+            return
+        self._scheduled = True
+        loop.call_soon(self.flush_rows)
+
+    def flush_rows(self) -> None:
+        """Write the queued rows (best-effort: :class:`CsvLog` never raises)."""
+        self._scheduled = False
+        rows, self._pending = self._pending, []
         if self.csv is not None:
-            self.csv.append(row)
+            for r in rows:
+                self.csv.append(r)
 
     def packet(self, data: bytes) -> None:
         if self.tlog is not None:
@@ -59,6 +97,7 @@ class RunOutputs:
             "csv": None if self.csv is None else (self.csv.failed or "ok"),
             "tlog": None if self.tlog is None else (self.tlog.failed or "ok"),
             "tlog_packets": 0 if self.tlog is None else self.tlog.packets,
+            "csv_rows_dropped": self.rows_dropped,
         }
 
     def close(self, name: str, summary: dict[str, Any]) -> None:
@@ -68,6 +107,7 @@ class RunOutputs:
                 write_metrics(self.run_dir / "metrics.json", {name: summary})
             except OSError as exc:
                 self.warn(f"cannot write metrics.json ({exc.strerror})")
+        self.flush_rows()
         if self.csv is not None:
             self.csv.close()
         if self.tlog is not None:

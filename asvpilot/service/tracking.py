@@ -35,7 +35,7 @@ from asvpilot.control.factory import build_controller
 from asvpilot.estimation import EstimatingController, estimating, estimating_controller
 from asvpilot.frames import wrap_pi
 from asvpilot.refmodel import build_reference
-from asvpilot.runlog import RunningMetrics, run_row
+from asvpilot.runlog import NO_ESTIMATE, RunningMetrics, run_row
 from asvpilot.service.config import ServiceConfig
 from asvpilot.service.encoder import Encoder
 from asvpilot.service.scheduler import LatencyStats
@@ -210,7 +210,9 @@ class Tracker:
         self.estimator: EstimatingController | None = None
         """The controller behind the state estimator (None: it sees the MAVLink state)."""
         if estimating(cc.estimator, cc.sensors, cc.rate_hz):
-            self.estimator = estimating_controller(cc.controller, limits, cc.estimator, cc.sensors)
+            self.estimator = estimating_controller(
+                cc.controller, limits, cc.estimator, cc.sensors, cc.rate_hz
+            )
             self.controller: Controller = self.estimator
             log(f"estimator: Kalman filter in front of '{cc.controller.name}'")
         else:
@@ -327,6 +329,7 @@ class Tracker:
         row = (
             *run_row(t_ref, eta, nu, ref, rep.tau_cmd, applied, rep.w_norm),
             self.segments.number,
+            *(NO_ESTIMATE if self.estimator is None else self.estimator.estimate),
         )
         self.segments.add(row)
         if self.on_row is not None:

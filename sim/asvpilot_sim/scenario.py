@@ -31,11 +31,12 @@ from asvpilot.estimation import (
     EstimatorConfig,
     behind_estimator,
     build_estimator,
+    sensor_latency,
 )
 from asvpilot.hulls import FULL, UNDERACTUATED, HullAllocation, check_axes, parse_axes
 from asvpilot.model import ModelConfig, build_hull, build_params
 from asvpilot.refmodel import ReferenceConfig, build_reference
-from asvpilot.runlog import COLUMNS, run_row, summary_metrics
+from asvpilot.runlog import COLUMNS, ESTIMATE_COLUMNS, MEASURED_COLUMNS, run_row, summary_metrics
 from asvpilot.trajectory import Trajectory, TrajectoryConfig, build_trajectory
 from asvpilot_sim.actuators import ActuatorsConfig, build_actuators, controller_limits
 from asvpilot_sim.disturbance import (
@@ -61,6 +62,7 @@ __all__ = [
     "metrics",
     "run_controller",
     "run_controllers",
+    "run_table",
     "write_outputs",
 ]
 
@@ -321,9 +323,16 @@ def run_controller(
     traj = scenario_reference(cfg)
     if measure is None and cfg.sensors is not None:
         measure = SensorModel(cfg.sensors, dt).measure
+    est: EstimatingController | None = None
     if cfg.estimating:
         levels = noise_levels(cfg.sensors) if cfg.sensors is not None else {}
-        ctl = EstimatingController(ctl, build_estimator(cfg.estimator, **levels))
+        kalman = build_estimator(
+            cfg.estimator, dt=dt, latency=sensor_latency(cfg.sensors), **levels
+        )
+        ctl = est = EstimatingController(ctl, kalman)
+    # beside the truth: what the controller was given (measurement, estimate), when not it
+    seen_rows: list[tuple[float, ...]] | None = [] if measure is not None else None
+    hat_rows: list[tuple[float, ...]] | None = [] if est is not None else None
     steps = round(cfg.duration * cfg.control_rate_hz)
     rows: list[tuple[float, ...]] = []
     append = rows.append
@@ -342,6 +351,10 @@ def run_controller(
         rep = ctl.step(seen_eta, seen_nu, ref, dt)
         tau = rep.tau if actuate is None else actuate(rep.tau)
         append(run_row(t, eta, nu, ref, rep.tau_cmd, tau, rep.w_norm))
+        if seen_rows is not None:
+            seen_rows.append((*seen_eta, *seen_nu))
+        if hat_rows is not None and est is not None:
+            hat_rows.append(est.estimate)
         if k == steps:
             break
         try:
@@ -358,6 +371,10 @@ def run_controller(
     log = RunLog(
         ctl_cfg.name, data, diverged_at is not None, diverged_at, reason, wall, plant.total_substeps
     )
+    if seen_rows is not None:
+        log.extra["measured"] = np.array(seen_rows, dtype=float).reshape(-1, 6)
+    if hat_rows is not None:
+        log.extra["estimate"] = np.array(hat_rows, dtype=float).reshape(-1, 6)
     if delivered is not None:
         log.extra["tau_delivered"] = np.array(delivered, dtype=float).reshape(-1, 3)
         log.extra["actuators"] = plant.actuators
@@ -483,15 +500,32 @@ def metrics(log: RunLog, cfg: ScenarioConfig) -> dict[str, Any]:
     return out
 
 
+def run_table(log: RunLog) -> tuple[tuple[str, ...], np.ndarray]:
+    """A run's CSV columns and rows (:func:`write_outputs`)."""
+    columns: tuple[str, ...] = COLUMNS
+    parts = [log.data]
+    for key, names in (("measured", MEASURED_COLUMNS), ("estimate", ESTIMATE_COLUMNS)):
+        extra = log.extra.get(key)
+        if extra is not None:
+            columns = (*columns, *names)
+            parts.append(extra[: len(log.data)])
+    return columns, np.hstack(parts) if len(parts) > 1 else log.data
+
+
 def write_outputs(out_dir: Path, logs: list[RunLog], cfg: ScenarioConfig) -> dict[str, Any]:
-    """Write ``<controller>.csv`` per run and ``metrics.json``; return the metrics."""
+    """Write ``<controller>.csv`` per run and ``metrics.json``; return the metrics.
+
+    The CSV has :data:`COLUMNS` (the truth), then, with sensors, what they reported
+    (:data:`~asvpilot.runlog.MEASURED_COLUMNS`) and, behind the estimator, the estimate the
+    controller was given (:data:`~asvpilot.runlog.ESTIMATE_COLUMNS`)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     all_metrics: dict[str, Any] = {}
     for log in logs:
+        columns, data = run_table(log)
         with open(out_dir / f"{log.controller}.csv", "w", newline="") as fh:
             wr = csv.writer(fh)
-            wr.writerow(COLUMNS)
-            wr.writerows([f"{x:.12g}" for x in row] for row in log.data.tolist())
+            wr.writerow(columns)
+            wr.writerows([f"{x:.12g}" for x in row] for row in data.tolist())
         all_metrics[log.controller] = metrics(log, cfg)
     (out_dir / "metrics.json").write_text(json.dumps(all_metrics, indent=2) + "\n")
     return all_metrics

@@ -438,3 +438,101 @@ def test_a_non_finite_estimate_is_a_fault_neutral_then_a_fresh_filter() -> None:
     drive(run, script, 1.101, 1.0 + run.core.cfg.safety.fault_hold_s + 0.5)
     assert run.core.safety.state is ServiceState.TRACKING
     assert all(math.isfinite(x) for x in est.estimator.xhat)
+
+
+# ------------------------------------------------------------------ what the logs hold
+
+
+class _Recording:
+    """A controller that records the state it is given (and otherwise is ``inner``)."""
+
+    def __init__(self, inner: Any) -> None:
+        self.inner = inner
+        self.given: list[tuple[float, ...]] = []
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.inner, name)
+
+    def step(self, eta: Any, nu: Any, ref: Any, dt: float) -> Any:
+        self.given.append((*eta, *nu))
+        return self.inner.step(eta, nu, ref, dt)
+
+
+def _service_csv(tmp_path: Path, **control: Any) -> tuple[list[str], np.ndarray, Any]:
+    """service.csv of 1.5 s of the shell over the memory link (virtual time, noisy poses)."""
+    import csv
+
+    from ..service.test_shell import Loop
+    from ..service.virtual import config
+
+    loop = Loop(config(control=control, log={"run_dir": str(tmp_path)}))
+    svc = loop.svc
+    svc._open_run_dir()
+    est = svc.core.tracker.estimator
+    rec = None
+    if est is not None:
+        rec = est.inner = _Recording(est.inner)
+    rng = random.Random(2)
+    base = loop.script.pose
+
+    def noisy(t: float) -> bool:  # a new noisy pose for every pair the script sends
+        loop.script.pose = (base[0] + rng.gauss(0, 0.02), base[1] + rng.gauss(0, 0.02), base[2])
+        return False
+
+    loop.script.silent = noisy
+    loop.run(1.5)
+    svc.outputs.close("nn", {})
+    assert svc.run_dir is not None
+    with open(svc.run_dir / "service.csv", newline="") as fh:
+        header, *rows = list(csv.reader(fh))
+    return header, np.array(rows, dtype=float), rec
+
+
+def test_service_csv_logs_the_estimate_beside_the_pose_it_received(tmp_path: Path) -> None:
+    """Behind the estimator each row holds the pose received (x..r, as without it) and the
+    estimate the controller was given (x_hat..r_hat), read back from the file."""
+    from asvpilot.runlog import ESTIMATE_COLUMNS, SEGMENT_COLUMNS
+
+    header, data, rec = _service_csv(tmp_path / "on", sensors=RTK)
+    assert tuple(header) == SEGMENT_COLUMNS
+    assert rec is not None and len(rec.given) == len(data) > 50
+    col = header.index
+    hat = data[:, [col(c) for c in ESTIMATE_COLUMNS]]
+    np.testing.assert_allclose(hat, np.array(rec.given), rtol=1e-11, atol=1e-12)
+    # the pose columns are the noisy measurement, the estimate is smoother than it
+    x, x_hat = data[:, col("x")], data[:, col("x_hat")]
+    assert np.std(np.diff(x)) > 3.0 * np.std(np.diff(x_hat))
+    assert x_hat[0] == x[0] and np.all(x[1:] != x_hat[1:])  # the filter starts at the pose
+    # without the estimator: the same columns, the estimate's empty (nan), the pose as before
+    header0, data0, rec0 = _service_csv(tmp_path / "off")
+    assert tuple(header0) == SEGMENT_COLUMNS and rec0 is None
+    assert np.all(np.isnan(data0[:, [col(c) for c in ESTIMATE_COLUMNS]]))
+    assert np.all(np.isfinite(data0[:, : col("segment") + 1]))
+
+
+def test_offline_csv_logs_truth_measurement_and_estimate(tmp_path: Path) -> None:
+    """asvpilot-sim run's <controller>.csv: the truth in x..r (and the errors), what the
+    sensors reported in x_meas..r_meas, the estimate in x_hat..r_hat; no sensors: the truth
+    only, as before."""
+    import csv
+    import dataclasses
+
+    from asvpilot.runlog import COLUMNS, ESTIMATE_COLUMNS, MEASURED_COLUMNS
+    from asvpilot_sim.scenario import load_scenario, run_controller, write_outputs
+
+    cfg = load_scenario(SCENARIOS / "realism-circle-rtk.yaml")
+    cfg = dataclasses.replace(cfg, duration=20.0, control_rate_hz=50.0, physics_rate_hz=500.0)
+    nn = cfg.controllers[0]
+    write_outputs(tmp_path / "noisy", [run_controller(cfg, nn)], cfg)
+    with open(tmp_path / "noisy" / "nn.csv", newline="") as fh:
+        header, *rows = list(csv.reader(fh))
+    assert tuple(header) == (*COLUMNS, *MEASURED_COLUMNS, *ESTIMATE_COLUMNS)
+    data = np.array(rows, dtype=float)[250:]  # after the filter has settled
+    col = header.index
+    truth, meas, hat = (data[:, col(c)] for c in ("x", "x_meas", "x_hat"))
+    assert np.std(meas - truth) == pytest.approx(0.02, rel=0.15)  # the sensors' sigma
+    assert np.sqrt(np.mean((hat - truth) ** 2)) < 0.5 * np.sqrt(np.mean((meas - truth) ** 2))
+    plain = dataclasses.replace(cfg, sensors=None)
+    write_outputs(tmp_path / "plain", [run_controller(plain, nn)], plain)
+    with open(tmp_path / "plain" / "nn.csv", newline="") as fh:
+        assert tuple(next(csv.reader(fh))) == COLUMNS

@@ -21,7 +21,13 @@ from typing import Any
 import numpy as np
 
 from asvpilot.control.factory import ControllerConfig
-from asvpilot.estimation import SensorsConfig, behind_estimator, build_estimator, noise_levels
+from asvpilot.estimation import (
+    SensorsConfig,
+    behind_estimator,
+    build_estimator,
+    noise_levels,
+    sensor_latency,
+)
 from asvpilot.metrics import TrackingMetrics, error_norm, window_mask
 from asvpilot.model import build_hull, build_params
 from asvpilot.runlog import COLUMNS
@@ -212,7 +218,17 @@ class _Sensing:
         self.mask: Arr | None = mask if mask.any() else None
         self.est: Any = None
         if self.mask is not None:
-            ests = [build_estimator(c.estimator, **noise_levels(c.sensors)) for c in cfgs]
+            ests = [
+                build_estimator(
+                    c.estimator, dt=dt, latency=sensor_latency(c.sensors), **noise_levels(c.sensors)
+                )
+                for c in cfgs
+            ]
+            if len({e.delays for e in ests}) > 1:
+                raise ValueError(
+                    "every vessel of a batch needs the same estimator delays (latency "
+                    "compensation: estimator.latency_s or the sensors' latency, in periods)"
+                )
             self.est = stack(ests, "estimator")
         self.tau: Any = (0.0, 0.0, 0.0)
 
