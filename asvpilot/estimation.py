@@ -315,10 +315,10 @@ class StateEstimator:
         self.hist_dt = [dt] * (self.delay + 1)
         self.started = True
 
-    def _predict(self, x: list[Any], tau: Any, dt: Any) -> list[Any]:
-        """The mean of the state ``x`` predicted over ``dt`` with the force ``tau``."""
+    def _acceleration(self, x: list[Any], tau: Any) -> tuple[Any, Any, Any]:
+        """The earth-frame acceleration (x_ddot, y_ddot, psi_ddot) of the nominal model at
+        the state ``x`` under the force ``tau``."""
         xp = self.xp
-        # acceleration of the nominal model at the estimate
         psi = x[6]
         c, s = xp.cos(psi), xp.sin(psi)
         u = c * x[1] + s * x[4]
@@ -328,14 +328,18 @@ class StateEstimator:
         # eta_ddot = J(psi) (nu_dot + r S nu), S nu = (-v, u)
         ax = c * (du - r * v) - s * (dv + r * u)
         ay = s * (du - r * v) + c * (dv + r * u)
-        acc = (ax, ay, dr)
+        return ax, ay, dr
+
+    def _predict(self, x: list[Any], tau: Any, dt: Any) -> list[Any]:
+        """The mean of the state ``x`` predicted over ``dt`` with the force ``tau``."""
+        acc = self._acceleration(x, tau)
         h2 = 0.5 * dt * dt
         xn: list[Any] = []
         for i in range(3):
             q, qd, bi = x[3 * i], x[3 * i + 1], x[3 * i + 2]
             ai = acc[i] + bi
             xn += [q + dt * qd + h2 * ai, qd + dt * ai, bi]
-        xn[6] = xp.wrap_pi(xn[6])
+        xn[6] = self.xp.wrap_pi(xn[6])
         return xn
 
     def step(self, eta: Any, nu: Any, tau: Any, dt: float, fresh: Any = None) -> tuple[Any, Any]:
@@ -409,6 +413,9 @@ class StateEstimator:
         self.xhat = xn
         self.P = Pn
         # to now: the forces applied after the filter's time, over their periods
+        # (the filter's own prediction, step by step: one model evaluation per step of delay;
+        # one prediction over the whole latency with the forces' weighted means was up to
+        # 0.056 rad/s off in yaw rate at 200 ms with full random torques, docs/sensors.md)
         x_now = xn
         for j in range(1, d + 1):
             x_now = self._predict(x_now, self.hist_tau[j], self.hist_dt[j])

@@ -139,3 +139,29 @@ def test_the_vectorised_sensor_model_is_the_scalar_one_bit_for_bit() -> None:
         for row, i in enumerate(alive):
             eta, nu = singles[i].measure(states[row][:3], states[row][3:])
             assert [float(g[row]) for g in got] == [*eta, *nu], (k, i)
+
+
+def test_batch_with_latency_compensation_equals_the_scalar_runs() -> None:
+    """estimator.compensate_latency in the batch: the stacked kernel with its histories of
+    measurements and forces gives each vessel's scalar run (latency preset, 2 s at 50 Hz;
+    position, heading and velocity 150 ms late, the yaw rate 20 ms)."""
+    cfg = load_scenario(SCENARIOS / "realism-circle-latency.yaml")
+    cfg = dataclasses.replace(cfg, duration=2.0, control_rate_hz=50.0, physics_rate_hz=500.0)
+    on = dataclasses.replace(cfg, estimator=EstimatorConfig(compensate_latency=True))
+    assert on.sensors is not None
+    seed = dataclasses.replace(on, sensors=dataclasses.replace(on.sensors, seed=3))
+    nn, smc, _pid = cfg.controllers
+    vessels = [(on, nn), (seed, nn), (on, smc)]
+    res = run_batch([v[0] for v in vessels], [v[1] for v in vessels], trace=range(3))
+    for i, (c, ctl) in enumerate(vessels):
+        assert _close(res.traces[i], run_controller(c, ctl).data), (i, ctl.name)
+    # the compensation acts: without it the same vessel is another run
+    off = run_batch([cfg], [nn], trace=[0])
+    cmd = slice(COLUMNS.index("tau_cmd_u"), COLUMNS.index("tau_cmd_r") + 1)
+    assert not _close(off.traces[0][:, cmd], res.traces[0][:, cmd])
+    # vessels with different delays cannot share the stacked kernel: a clear error
+    other = dataclasses.replace(
+        on, estimator=EstimatorConfig(compensate_latency=True, latency_s=(0.1, 0.1, 0.1, 0.1))
+    )
+    with pytest.raises(ValueError, match="same estimator delays"):
+        run_batch([on, other], [nn, nn])

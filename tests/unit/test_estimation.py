@@ -150,6 +150,115 @@ def test_numpy_binding_equals_the_scalar_one() -> None:
             assert b[1][0][i] == pytest.approx(outs[i][1][0], abs=1e-12)
 
 
+# ------------------------------------------------------------------ latency compensation
+
+
+def _delayed_run(
+    delays: tuple[int, int, int, int], assumed: tuple[int, int, int, int] | None
+) -> np.ndarray:
+    """Exact measurements, each stream ``delays`` steps late (x y, psi, u v, r), the filter
+    compensating ``assumed`` (None: no compensation); RMS of the estimate's error against
+    the truth now (x, y, psi, u, r), after the start."""
+    dt = 0.02
+    data = _truth(1200, dt)
+    if assumed is None:
+        cfg = EstimatorConfig(type="kalman")
+    else:
+        ages = (assumed[0] * dt, assumed[1] * dt, assumed[2] * dt, assumed[3] * dt)
+        cfg = EstimatorConfig(type="kalman", compensate_latency=True, latency_s=ages)
+    est = build_estimator(cfg, dt=dt)
+    p, h, v, r = delays
+    errs = []
+    for k, (eta, nu, _tau) in enumerate(data):
+        lp, lh, lv, lr = (data[max(0, k - d)] for d in (p, h, v, r))
+        z_eta = (lp[0][0], lp[0][1], lh[0][2])
+        z_nu = (lv[1][0], lv[1][1], lr[1][2])
+        tau = data[k - 1][2] if k else data[0][2]  # the force applied since the last step
+        e_hat, n_hat = est.step(z_eta, z_nu, tau, dt)
+        if k > 400:
+            errs.append([e_hat[0] - eta[0], e_hat[1] - eta[1], wrap_pi(e_hat[2] - eta[2]),
+                         n_hat[0] - nu[0], n_hat[2] - nu[2]])  # fmt: skip
+    return np.sqrt(np.mean(np.array(errs) ** 2, axis=0))
+
+
+def test_latency_compensation_removes_the_lag_of_late_measurements() -> None:
+    """Measurements 100 ms (position, velocity), 40 ms (heading) and 0 ms (yaw rate) late:
+    the filter without compensation lags the truth by what the boat moved meanwhile; with it
+    (each stream taken at the step it describes, then predicted to now with the forces
+    applied since) the lag is gone, down to the discretisation error."""
+    delays = (5, 2, 5, 0)
+    lagged = _delayed_run(delays, None)
+    fixed = _delayed_run(delays, delays)
+    assert lagged[0] > 0.02 and lagged[2] > 0.005  # ~0.2 m/s x 0.1 s, ~0.1 rad/s x 0.04 s
+    assert np.all(fixed[:3] < 1e-3) and np.all(fixed[:4] < lagged[:4] / 10.0), (fixed, lagged)
+    assert fixed[4] < lagged[4]
+    # the per-stream delays matter: the heading and yaw rate taken as 100 ms late too
+    wrong = _delayed_run(delays, (5, 5, 5, 5))
+    assert wrong[2] > 10.0 * fixed[2] and wrong[4] > 10.0 * fixed[4], (wrong, fixed)
+
+
+def test_measurement_delays_resolve_from_the_configuration_or_the_sensors() -> None:
+    from asvpilot.estimation import measurement_delays, sensor_latency
+
+    sensors = SensorsConfig(
+        position=StreamConfig(latency=0.15), yaw_rate=StreamConfig(latency=0.02)
+    )
+    lat = sensor_latency(sensors)
+    assert lat == (0.15, 0.0, 0.0, 0.02)
+    assert measurement_delays(EstimatorConfig(), 0.01, lat) == (0, 0, 0, 0)  # off by default
+    on = EstimatorConfig(compensate_latency=True)
+    assert measurement_delays(on, 0.01, lat) == (15, 0, 0, 2)  # rounded as the sensors round
+    given = EstimatorConfig(compensate_latency=True, latency_s=(0.1, 0.1, 0.05, 0.0))
+    assert measurement_delays(given, 0.02, lat) == (5, 5, 2, 0)
+    with pytest.raises(ValueError, match="control period"):
+        measurement_delays(on, None, lat)
+    # off, or without latency: the filter is the one without compensation, bit for bit
+    assert build_estimator(on, dt=0.01).delay == 0
+
+
+def test_the_compensated_kernel_on_arrays_is_the_scalar_one_bit_for_bit() -> None:
+    """One kernel: with delays (and fresh detection, held samples, a gated jump) the (N,)
+    binding computes each vessel exactly as the scalar estimator does."""
+    dt = 0.05
+    data = _truth(240, dt)
+    cfg = EstimatorConfig(type="kalman", compensate_latency=True, latency_s=(0.2, 0.1, 0.15, 0.0))
+    scalars = [build_estimator(cfg, dt=dt) for _ in range(3)]
+    batch = build_estimator(cfg, dt=dt)
+    batch.xp = NUMPY
+    offs = np.array([0.0, 0.5, -1.0])
+    rng = random.Random(7)
+    prev: list[float] = []
+    for k, (eta, nu, tau) in enumerate(data):
+        noise = [rng.gauss(0, 0.01) for _ in range(3)]
+        jump = 3.0 if 100 <= k < 104 else 0.0  # a short GNSS jump (gated)
+        held = k % 4 == 1  # every 4th sample a held value (no new sample)
+        zs = [eta[0] + o + n + jump for o, n in zip(offs, noise, strict=True)]
+        if held and prev:
+            zs = prev
+        prev = zs
+        outs = [s.step((z, eta[1], eta[2]), nu, tau, dt) for s, z in zip(scalars, zs, strict=True)]
+        b = batch.step(
+            (np.array(zs), np.full(3, eta[1]), np.full(3, eta[2])),
+            tuple(np.full(3, x) for x in nu),
+            tuple(np.full(3, x) for x in tau),
+            dt,
+        )
+        for i in range(3):
+            for j in range(3):
+                assert b[0][j][i] == outs[i][0][j] and b[1][j][i] == outs[i][1][j], (k, i, j)
+    assert scalars[0].delay == 4
+
+
+def test_the_service_compensates_the_configured_latency_at_its_rate() -> None:
+    est = _service(
+        sensors=RTK, estimator=EstimatorConfig(compensate_latency=True, latency_s=(0.1,) * 4)
+    ).core.tracker.estimator
+    assert est is not None and est.estimator.delays == (5,) * 6  # 100 ms at 50 Hz
+    late = SensorsConfig(position=StreamConfig(sigma=0.02, latency=0.06))
+    est = _service(sensors=late, estimator=EstimatorConfig(compensate_latency=True))
+    assert est.core.tracker.estimator.estimator.delays[:2] == (3, 3)  # type: ignore[union-attr]
+
+
 def test_bandwidth_grows_as_the_position_gets_better() -> None:
     """The position measurement's -3 dB frequency: the more precise it is, the longer the
     filter follows it before integrating the velocity instead."""

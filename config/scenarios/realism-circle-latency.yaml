@@ -1,0 +1,47 @@
+# realism-circle-rtk with the GNSS late: the RTK + compass noise of issue 18, and the
+# position, velocity and (dual-antenna GNSS) heading describing the boat 150 ms ago, the gyro
+# 20 ms (a companion computer reading the receiver itself; ArduPilot's own EKF assumes
+# 220 ms by default and a measured 120 ms, ArduPilot issue 2850: docs/sensors.md). The
+# controllers run behind the Kalman filter (estimator: auto); estimator.compensate_latency
+# true updates at each sample's time and predicts to now (docs/sensors.md, "Latency").
+name: realism-circle-latency
+description: >
+  realism-circle-rtk (noise 0.02 m, 0.5 deg, 0.02 m/s, 0.2 deg/s, seed 18) with 150 ms of
+  latency on position, velocity and heading and 20 ms on the yaw rate; 400 s.
+duration: 400.0
+control_rate_hz: 100.0
+physics_rate_hz: 1000.0
+plant:
+  parameters: skjetne2004
+disturbance:
+  - type: paper_circle
+    scale: [0.3, 0.3, 0.09]
+actuator_limits:
+  tau_max: [8.0, 4.0, 2.5]
+initial:
+  eta: [-5.0, -7.0, 0.7853981633974483]
+  nu: [0.0, 0.0, 0.0]
+trajectory:
+  type: circle
+  radius: 10.0
+  omega: 0.05
+sensors:
+  seed: 18
+  position: {sigma: 0.02, latency: 0.15}
+  heading: {sigma: 0.008726646259971648, latency: 0.15}    # 0.5 deg
+  velocity: {sigma: 0.02, latency: 0.15}
+  yaw_rate: {sigma: 0.003490658503988659, latency: 0.02}   # 0.2 deg/s
+controllers:
+  - type: nn
+    name: nn
+  - type: smc
+    name: smc
+    boundary_layer: 0.05
+    nominal:
+      parameters: skjetne2004
+  - type: pid
+    name: pid_tuned
+    tuning: pole_placement
+    bandwidth: [0.5, 0.5, 0.5]
+    nominal:
+      parameters: skjetne2004
