@@ -39,6 +39,7 @@ service and the offline runner, (N,) arrays for the sweeps. The wrapper
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -59,6 +60,8 @@ __all__ = [
     "SensorsConfig",
     "StateEstimator",
     "StreamConfig",
+    "WaveFilter",
+    "WaveModelConfig",
     "bandwidth",
     "behind_estimator",
     "build_estimator",
@@ -145,6 +148,22 @@ def noise_levels(cfg: SensorsConfig | None) -> dict[str, float]:
 
 
 @dataclass(frozen=True, kw_only=True)
+class WaveModelConfig:
+    """The estimator's wave-frequency model (:class:`WaveFilter`)."""
+
+    omega: float = param(
+        gt=0.0, doc="peak (encounter) frequency of the wave motion (2 pi / Tp)", unit="rad/s"
+    )
+    damping: float = param(0.1, gt=0.0, lt=1.0, doc="relative damping lambda of the wave model")
+    sigma: Vec3 = param(
+        (0.01, 0.01, 0.005),
+        gt=0.0,
+        doc="standard deviation of the wave-frequency motion per earth axis",
+        unit="m, m, rad",
+    )
+
+
+@dataclass(frozen=True, kw_only=True)
 class EstimatorConfig:
     """The state estimator in front of the controllers (``asvpilot.estimation``)."""
 
@@ -189,6 +208,11 @@ class EstimatorConfig:
     gate: float = param(5.0, gt=0.0, doc="position innovation gate, in standard deviations")
     gate_reset: int = param(
         20, ge=1, doc="rejected position samples in a row after which the filter accepts again"
+    )
+    waves: WaveModelConfig | None = param(
+        None,
+        doc="wave filtering: a wave-frequency motion per earth axis in the filter, the "
+        "controllers see the low-frequency estimate (null: none)",
     )
     compensate_latency: bool = param(
         False,
@@ -375,13 +399,14 @@ class StateEstimator:
             z = tuple(hz[ds][k] for k, ds in enumerate(self.delays))
             fresh = [hz[ds][6 + k] for k, ds in enumerate(self.delays)]
             tau, dt = self.hist_tau[0], self.hist_dt[0]
-        P = self.P
         xn = self._predict(self.xhat, tau, dt)
-        Pn: list[Any] = [_predict_cov(P[i], dt, self.q[i], self.qb[i]) for i in range(3)]
+        Pn = self._propagate(self.P, dt)
         # position (with gating), heading
-        inn_x = z[0] - xn[0]
-        inn_y = z[1] - xn[3]
-        d2 = inn_x * inn_x / (Pn[0][0] + self.r_pos) + inn_y * inn_y / (Pn[1][0] + self.r_pos)
+        inn_x = z[0] - self._expected(xn, 0, 0)
+        inn_y = z[1] - self._expected(xn, 1, 0)
+        d2 = inn_x * inn_x / (self._pos_var(Pn, 0) + self.r_pos) + inn_y * inn_y / (
+            self._pos_var(Pn, 1) + self.r_pos
+        )
         pos_fresh = xp.any3(fresh[0], fresh[1], False)
         reject = where(
             pos_fresh, where(d2 > 2.0 * self.gate2, self.n_rejected < self.gate_reset, False), False
@@ -400,16 +425,17 @@ class StateEstimator:
         Pn[1][0] = where(boost, Pn[1][0] + inn_y * inn_y, Pn[1][0])
         self._update(xn, Pn, 0, 0, inn_x, self.r_pos, use_pos)
         self._update(xn, Pn, 1, 0, inn_y, self.r_pos, use_pos)
-        self._update(xn, Pn, 2, 0, xp.wrap_pi(z[2] - xn[6]), self.r_psi, fresh[2])
+        inn_psi = xp.wrap_pi(z[2] - self._expected(xn, 2, 0))
+        self._update(xn, Pn, 2, 0, inn_psi, self.r_psi, fresh[2])
         xn[6] = xp.wrap_pi(xn[6])
         # body velocity rotated with the (updated) heading estimate, yaw rate
         c, s = xp.cos(xn[6]), xp.sin(xn[6])
         vx = c * z[3] - s * z[4]
         vy = s * z[3] + c * z[4]
         vel_fresh = xp.any3(fresh[3], fresh[4], False)
-        self._update(xn, Pn, 0, 1, vx - xn[1], self.r_vel, vel_fresh)
-        self._update(xn, Pn, 1, 1, vy - xn[4], self.r_vel, vel_fresh)
-        self._update(xn, Pn, 2, 1, z[5] - xn[7], self.r_rate, fresh[5])
+        self._update(xn, Pn, 0, 1, vx - self._expected(xn, 0, 1), self.r_vel, vel_fresh)
+        self._update(xn, Pn, 1, 1, vy - self._expected(xn, 1, 1), self.r_vel, vel_fresh)
+        self._update(xn, Pn, 2, 1, z[5] - self._expected(xn, 2, 1), self.r_rate, fresh[5])
         self.xhat = xn
         self.P = Pn
         # to now: the forces applied after the filter's time, over their periods
@@ -421,6 +447,20 @@ class StateEstimator:
             x_now = self._predict(x_now, self.hist_tau[j], self.hist_dt[j])
         self.x_now = x_now
         return self.output()
+
+    # the measurement model (hooks: :class:`WaveFilter` adds the wave-frequency motion)
+
+    def _propagate(self, P: list[Any], dt: float) -> list[Any]:
+        """The covariances predicted over ``dt``."""
+        return [_predict_cov(P[i], dt, self.q[i], self.qb[i]) for i in range(3)]
+
+    def _expected(self, x: list[Any], i: int, j: int) -> Any:
+        """What the measurement of axis ``i``'s state ``j`` (0: q, 1: q_dot) should read."""
+        return x[3 * i + j]
+
+    def _pos_var(self, P: list[Any], i: int) -> Any:
+        """The predicted variance of axis ``i``'s coordinate measurement (without its noise)."""
+        return P[i][0]
 
     def _update(
         self, x: list[Any], P: list[Any], i: int, j: int, inn: Any, rvar: float, use: Any
@@ -451,6 +491,149 @@ class StateEstimator:
         x = self.x_now
         c, s = xp.cos(x[6]), xp.sin(x[6])
         return (x[0], x[3], x[6]), (c * x[1] + s * x[4], -s * x[1] + c * x[4], x[7])
+
+
+class WaveFilter(StateEstimator):
+    """:class:`StateEstimator` with a wave-frequency motion per earth axis (wave filtering,
+    Fossen 2011, Handbook of Marine Craft Hydrodynamics and Motion Control, ch. 11.3): the
+    measurements are the low-frequency motion plus a linear second-order wave response,
+
+        xi1_dot = xi2,  xi2_dot = -omega^2 xi1 - 2 lambda omega xi2 + w,
+        position = q + xi2,  velocity = q_dot + xi2_dot (without w),
+
+    (eta_w = xi2: the transfer function ``s / (s^2 + 2 lambda omega s + omega^2)`` from the
+    white noise w), w of density ``4 lambda omega sigma^2`` so that the stationary standard
+    deviation of the wave motion is ``sigma``. The filter separates the two; the controller
+    sees the low-frequency estimate only (``q``, ``q_dot``), so it does not answer the waves.
+    The wave states are discretised with Tustin's rule (arithmetic only: one kernel for
+    floats and arrays, stable at any period), the low-frequency part as in the base class.
+
+    Per axis the covariance is 5 x 5: the low-frequency block as the base class stores it
+    (upper triangle, 6), the cross block (3 x 2, row-major, 6), the wave block (upper
+    triangle, 3).
+
+    Parameters
+    ----------
+    omega : float
+        Peak (encounter) frequency of the waves [rad/s].
+    damping : float
+        Relative damping lambda of the wave model (0.05-0.2 in Fossen's examples).
+    sigma_w : 3 floats
+        Standard deviation of the wave-frequency motion per earth axis [m, m, rad].
+    """
+
+    __slots__ = ("damping", "omega", "qw", "sigma_w", "xw")
+
+    def __init__(self, *, omega: float, damping: float, sigma_w: Vec3, **kw: Any) -> None:
+        if omega <= 0.0 or not 0.0 < damping < 1.0 or min(sigma_w) <= 0.0:
+            raise ValueError("the wave model needs omega > 0, 0 < damping < 1, sigma > 0")
+        self.omega = omega
+        self.damping = damping
+        self.sigma_w = sigma_w
+        self.qw = tuple(4.0 * damping * omega * sw * sw for sw in sigma_w)
+        super().__init__(**kw)
+
+    def reset(self) -> None:
+        super().reset()
+        self.xw: list[Any] = [0.0] * 6  # per axis (xi1, xi2)
+
+    def _start(self, eta: Any, nu: Any, dt: float) -> None:
+        super()._start(eta, nu, dt)
+        w = self.omega
+        # the wave states at their stationary variance, uncorrelated with the rest
+        self.P = [
+            [*p, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, (sw / w) ** 2, 0.0, sw * sw]
+            for p, sw in zip(self.P, self.sigma_w, strict=True)
+        ]
+        self.xw = [0.0] * 6
+
+    def _phi(self, dt: Any) -> tuple[Any, Any, Any, Any]:
+        """Tustin's transition matrix of the wave model over ``dt`` (row-major)."""
+        w, lam = self.omega, self.damping
+        h = 0.5 * dt
+        a = 2.0 * lam * w * h
+        b = w * w * h * h
+        det = 1.0 + a + b
+        return (1.0 + a - b) / det, 2.0 * h / det, -2.0 * w * w * h / det, (1.0 - a - b) / det
+
+    def _propagate(self, P: list[Any], dt: float) -> list[Any]:
+        f00, f01, f10, f11 = self._phi(dt)
+        xw = self.xw
+        self.xw = [
+            v
+            for i in range(3)
+            for v in (
+                f00 * xw[2 * i] + f01 * xw[2 * i + 1],
+                f10 * xw[2 * i] + f11 * xw[2 * i + 1],
+            )
+        ]
+        h = 0.5 * dt * dt
+        out = []
+        for i in range(3):
+            p = P[i]
+            low = _predict_cov(p[:6], dt, self.q[i], self.qb[i])
+            # cross block B (3 x 2): F_low B Phi^T
+            b = p[6:12]
+            fb = [
+                (b[0] + dt * b[2] + h * b[4], b[1] + dt * b[3] + h * b[5]),
+                (b[2] + dt * b[4], b[3] + dt * b[5]),
+                (b[4], b[5]),
+            ]
+            cross = [v for r in fb for v in (f00 * r[0] + f01 * r[1], f10 * r[0] + f11 * r[1])]
+            # wave block C: Phi C Phi^T + Q_w
+            c00, c01, c11 = p[12], p[13], p[14]
+            g00, g01 = f00 * c00 + f01 * c01, f00 * c01 + f01 * c11
+            g10, g11 = f10 * c00 + f11 * c01, f10 * c01 + f11 * c11
+            wave = [
+                g00 * f00 + g01 * f01,
+                g00 * f10 + g01 * f11,
+                g10 * f10 + g11 * f11 + self.qw[i] * dt,
+            ]
+            out.append([*low, *cross, *wave])
+        return out
+
+    def _h_wave(self, j: int) -> tuple[Any, Any]:
+        """The wave states' row of the measurement of state j (0: position, 1: velocity)."""
+        w = self.omega
+        return (0.0, 1.0) if j == 0 else (-w * w, -2.0 * self.damping * w)
+
+    def _expected(self, x: list[Any], i: int, j: int) -> Any:
+        hw = self._h_wave(j)
+        return x[3 * i + j] + hw[0] * self.xw[2 * i] + hw[1] * self.xw[2 * i + 1]
+
+    def _pos_var(self, P: list[Any], i: int) -> Any:
+        p = P[i]
+        return p[0] + 2.0 * p[7] + p[14]
+
+    def _update(
+        self, x: list[Any], P: list[Any], i: int, j: int, inn: Any, rvar: float, use: Any
+    ) -> None:
+        """Scalar Kalman update of axis ``i`` (5 states) with the measurement of state j."""
+        where = self.xp.where
+        p = P[i]
+        # the full symmetric 5 x 5 of the axis
+        a = ((p[0], p[1], p[2]), (p[1], p[3], p[4]), (p[2], p[4], p[5]))
+        full = [
+            [*a[0], p[6], p[7]],
+            [*a[1], p[8], p[9]],
+            [*a[2], p[10], p[11]],
+            [p[6], p[8], p[10], p[12], p[13]],
+            [p[7], p[9], p[11], p[13], p[14]],
+        ]
+        hw = self._h_wave(j)
+        # P H^T (H: 1 at the low-frequency state j, hw at the wave states)
+        v = [row[j] + hw[0] * row[3] + hw[1] * row[4] for row in full]
+        s = v[j] + hw[0] * v[3] + hw[1] * v[4] + rvar
+        k = [vi / s for vi in v]
+        for n in range(3):
+            x[3 * i + n] = where(use, x[3 * i + n] + k[n] * inn, x[3 * i + n])
+        for m in range(2):
+            n = 2 * i + m
+            self.xw[n] = where(use, self.xw[n] + k[3 + m] * inn, self.xw[n])
+        pairs = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2),
+                 (0, 3), (0, 4), (1, 3), (1, 4), (2, 3), (2, 4),
+                 (3, 3), (3, 4), (4, 4))  # fmt: skip
+        P[i] = [where(use, full[r][c] - k[r] * v[c], full[r][c]) for r, c in pairs]
 
 
 def _predict_cov(p: list[Any], dt: float, qa: float, qb: float) -> list[Any]:
@@ -589,7 +772,12 @@ def build_estimator(
     def pick(v: float | None, d: float) -> float:
         return d if v is None else v
 
-    return StateEstimator(
+    kind: Any = StateEstimator
+    if cfg.waves is not None:
+        kind = functools.partial(
+            WaveFilter, omega=cfg.waves.omega, damping=cfg.waves.damping, sigma_w=cfg.waves.sigma
+        )
+    est: StateEstimator = kind(
         model=build_params(cfg.model),
         sigma_a=cfg.sigma_a,
         sigma_b=cfg.sigma_b,
@@ -602,6 +790,7 @@ def build_estimator(
         gate_reset=cfg.gate_reset,
         delays=measurement_delays(cfg, dt, latency),
     )
+    return est
 
 
 def bandwidth(est: StateEstimator, dt: float, axis: int = 0, n: int = 4000) -> float:

@@ -259,6 +259,77 @@ def test_the_service_compensates_the_configured_latency_at_its_rate() -> None:
     assert est.core.tracker.estimator.estimator.delays[:2] == (3, 3)  # type: ignore[union-attr]
 
 
+# ------------------------------------------------------------------ wave filtering
+
+
+def _wave_run(waves: Any, xp_batch: bool = False) -> np.ndarray:
+    """Good measurements of the low-frequency motion plus a wave-frequency motion (5 mm,
+    3.5 mm, 2 mrad at 5.4 rad/s, its velocity in the velocity streams); RMS of the estimate
+    against the low-frequency truth (x, y, psi, u, r)."""
+    from asvpilot.estimation import WaveModelConfig
+
+    dt, w = 0.01, 5.4
+    data = _truth(5000, dt)
+    wm = None if waves is None else WaveModelConfig(omega=w, sigma=waves)
+    cfg = EstimatorConfig(type="kalman", waves=wm)
+    est = build_estimator(cfg, dt=dt, sigma_position=0.002, sigma_velocity=0.002,
+                          sigma_heading=0.001, sigma_yaw_rate=0.001)  # fmt: skip
+    errs = []
+    for k, (eta, nu, tau) in enumerate(data):
+        t = k * dt
+        a, ad = 0.005 * math.sin(w * t), 0.005 * w * math.cos(w * t)
+        z_eta = (eta[0] + a, eta[1] + 0.7 * a, eta[2] + 0.002 * math.sin(w * t + 1.0))
+        c, s = math.cos(eta[2]), math.sin(eta[2])
+        vx, vy = c * nu[0] - s * nu[1] + ad, s * nu[0] + c * nu[1] + 0.7 * ad
+        z_nu = (c * vx + s * vy, -s * vx + c * vy, nu[2] + 0.002 * w * math.cos(w * t + 1.0))
+        e_hat, n_hat = est.step(z_eta, z_nu, data[k - 1][2] if k else tau, dt)
+        if k > 2000:
+            errs.append([e_hat[0] - eta[0], e_hat[1] - eta[1], e_hat[2] - eta[2],
+                         n_hat[0] - nu[0], n_hat[2] - nu[2]])  # fmt: skip
+    return np.sqrt(np.mean(np.array(errs) ** 2, axis=0))
+
+
+def test_the_wave_filter_keeps_the_wave_motion_out_of_the_low_frequency_estimate() -> None:
+    """The plain filter follows good measurements, waves included; with the wave model the
+    estimate the controller sees is the low-frequency motion (several times closer to it)."""
+    plain = _wave_run(None)
+    waves = _wave_run((0.005, 0.005, 0.002))
+    assert plain[0] > 0.002 and plain[3] > 0.01  # the waves pass through the plain filter
+    assert np.all(waves < plain / 4.0), (waves, plain)
+
+
+def test_the_wave_filter_on_arrays_is_the_scalar_one_bit_for_bit() -> None:
+    from asvpilot.estimation import WaveFilter, WaveModelConfig
+
+    dt = 0.05
+    data = _truth(200, dt)
+    cfg = EstimatorConfig(
+        type="kalman",
+        waves=WaveModelConfig(omega=3.0, damping=0.15, sigma=(0.01, 0.02, 0.005)),
+        compensate_latency=True,
+        latency_s=(0.1, 0.0, 0.1, 0.0),
+    )
+    scalars = [build_estimator(cfg, dt=dt) for _ in range(3)]
+    assert isinstance(scalars[0], WaveFilter)
+    batch = build_estimator(cfg, dt=dt)
+    batch.xp = NUMPY
+    offs = np.array([0.0, 0.3, -0.2])
+    rng = random.Random(11)
+    for eta, nu, tau in data:
+        noise = [rng.gauss(0, 0.01) for _ in range(3)]
+        zs = [eta[0] + o + n for o, n in zip(offs, noise, strict=True)]
+        outs = [s.step((z, eta[1], eta[2]), nu, tau, dt) for s, z in zip(scalars, zs, strict=True)]
+        b = batch.step(
+            (np.array(zs), np.full(3, eta[1]), np.full(3, eta[2])),
+            tuple(np.full(3, x) for x in nu),
+            tuple(np.full(3, x) for x in tau),
+            dt,
+        )
+        for i in range(3):
+            for j in range(3):
+                assert b[0][j][i] == outs[i][0][j] and b[1][j][i] == outs[i][1][j]
+
+
 def test_bandwidth_grows_as_the_position_gets_better() -> None:
     """The position measurement's -3 dB frequency: the more precise it is, the longer the
     filter follows it before integrating the velocity instead."""
