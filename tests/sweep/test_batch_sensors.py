@@ -165,3 +165,17 @@ def test_batch_with_latency_compensation_equals_the_scalar_runs() -> None:
     )
     with pytest.raises(ValueError, match="same estimator delays"):
         run_batch([on, other], [nn, nn])
+
+
+def test_batch_with_the_wave_filter_equals_the_scalar_runs() -> None:
+    """estimator.waves on the out-of-class hull (osv-circle, its waves; 3 s): the stacked
+    WaveFilter gives each vessel's scalar run."""
+    from asvpilot.estimation import WaveModelConfig
+
+    cfg = load_scenario(SCENARIOS / "osv-circle.yaml")
+    est = EstimatorConfig(type="kalman", waves=WaveModelConfig(omega=5.4, sigma=(5e-4, 5e-4, 2e-4)))
+    on = dataclasses.replace(cfg, duration=3.0, estimator=est)
+    ctls = [c for c in cfg.controllers if c.name in ("nn", "smc_tuned")]
+    res = run_batch([on] * 2, ctls, trace=range(2))
+    for i, ctl in enumerate(ctls):
+        assert _close(res.traces[i], run_controller(on, ctl).data), ctl.name
