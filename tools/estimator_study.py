@@ -2,7 +2,8 @@
 
 ``python -m tools.estimator_study realism-circle-latency '{}' '{"compensate_latency": true}'``:
 the first argument is a shipped preset (or a YAML path), each further one a JSON object of
-``estimator:`` keys that replace the preset's (``{}``: as shipped). Every (variant, controller)
+``estimator:`` keys that replace the preset's (``{}``: as shipped); ``--only NAME[,NAME]``
+keeps those controllers. Every (variant, controller)
 runs as one vessel of the batch simulator (the scalar runner's figures to 1e-9,
 tests/sweep/test_batch_sensors.py); printed: true-state error norm (41) RMS over the
 steady-state window and the applied tau's total variation per second per axis
@@ -36,6 +37,11 @@ def main(argv: list[str]) -> int:
     if not argv:
         print(__doc__)
         return 2
+    only: set[str] | None = None
+    if "--only" in argv:
+        i = argv.index("--only")
+        only = set(argv[i + 1].split(","))
+        argv = argv[:i] + argv[i + 2 :]
     name, *variants = argv
     path = Path(name) if name.endswith(".yaml") else SCENARIOS / f"{name}.yaml"
     cfg = load_scenario(path)
@@ -44,9 +50,10 @@ def main(argv: list[str]) -> int:
     print("| --- | --- | --- | --- | --- |")
     for arg in variants or ["{}"]:
         v = variant(cfg, json.loads(arg))
-        res = run_batch([v] * len(v.controllers), list(v.controllers))
+        ctls = [c for c in v.controllers if only is None or c.name in only]
+        res = run_batch([v] * len(ctls), ctls)
         m = res.metrics
-        for i, c in enumerate(v.controllers):
+        for i, c in enumerate(ctls):
             tv = [float(m[f"tau_tv_{a}"][i]) for a in "uvr"]
             print(
                 f"| `{arg}` | {c.name} | {float(m['rms_error_norm_ss'][i]):.5f} | "
