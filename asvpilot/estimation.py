@@ -7,15 +7,16 @@ own rates, sometimes missing) the control laws turn the noise into thruster reve
 (issue 18: realistic-circle with RTK-grade noise, tau TV 225 N/s against 0.03 noise-free). The
 :class:`StateEstimator` gives them an estimate instead:
 
-* **Model.** Per earth axis ``q in (x, y, psi)`` the state ``(q, q_dot)``; the prediction over a
+* **Model.** Per earth axis ``q in (x, y, psi)`` the state ``(q, q_dot, b)``, b an
+  unmodelled acceleration (a random walk of density ``sigma_b^2``); the prediction over a
   period dt uses the acceleration of the nominal model (7) with the force applied in the
   previous period, ``nu_dot = M^-1 (tau - C(nu) nu - D(nu) nu)`` rotated to the earth frame
-  (``eta_ddot = J(psi) (nu_dot + r S nu)``, S the 90-degree rotation in the plane), and a white
-  acceleration noise of spectral density ``sigma_a^2`` per axis covers what the nominal model
-  gets wrong (mismatch, disturbances, the unmodelled dynamics of another hull).
+  (``eta_ddot = J(psi) (nu_dot + r S nu)``, S the 90-degree rotation in the plane) plus b, and
+  a white acceleration noise of spectral density ``sigma_a^2`` per axis covers what the
+  nominal model gets wrong (mismatch, disturbances, the unmodelled dynamics of another hull).
 * **Measurements.** Position (x, y), heading psi, body velocity (u, v) rotated with the
   estimated heading into (x_dot, y_dot), yaw rate r; each updates its axis with a scalar
-  Kalman step (sequential updates, 2x2 covariance per axis), the heading innovation wrapped to
+  Kalman step (sequential updates, 3x3 covariance per axis), the heading innovation wrapped to
   (-pi, pi]. A stream updates only on a fresh sample: the filter sees a held value (a slower
   stream, a dropout) as "no new sample" when it is bit-identical to the last one it used, so
   the same code serves a run at the control rate, a 10 Hz GNSS and a lossy link.
@@ -29,7 +30,19 @@ period dt and acceleration density ``sigma_a^2`` has the natural frequency
 ``omega_n ~ sqrt(sigma_a / sigma_p)`` (position-only case); :func:`bandwidth` computes it from
 the filter itself (the -3 dB frequency of the position estimate's response to the measurement).
 A filter passes a measurement's bias through unchanged (nothing else observes it), and its
-latency is the group delay ``~ 1.4 / omega_n`` of that response on top of the sensors'.
+latency is the group delay ``~ 1.4 / omega_n`` of that response on top of the sensors'
+(what it cannot see, the filter does not delay: it predicts with the model and the force).
+Two options (docs/sensors.md):
+
+* **Latency compensation** (optional, ``compensate_latency``). A stream whose sample describes
+  the boat ``d_s`` steps ago is held back until the filter's time, ``delay = max d_s`` steps
+  behind now, reaches it; prediction and update run there, with the forces and periods of
+  those steps (kept in short histories), and the output is that estimate predicted forward
+  to now with the forces applied since (the mean, step by step with the same prediction).
+  Without delays the filter is the one above, bit for bit.
+* **Wave filtering** (optional, ``waves``): :class:`WaveFilter` adds a second-order
+  wave-frequency motion per axis to what the position and velocity measurements see; the
+  output is the low-frequency estimate.
 
 Written once over the array namespace ``xp`` (:mod:`asvpilot.control.xp`): floats for the
 service and the offline runner, (N,) arrays for the sweeps. The wrapper
