@@ -3,10 +3,10 @@
 ``python -m tools.estimator_study realism-circle-latency '{}' '{"compensate_latency": true}'``:
 the first argument is a shipped preset (or a YAML path), each further one a JSON object of
 ``estimator:`` keys that replace the preset's (``{}``: as shipped); ``--only NAME[,NAME]``
-keeps those controllers. Every (variant, controller)
-runs as one vessel of the batch simulator (the scalar runner's figures to 1e-9,
-tests/sweep/test_batch_sensors.py); printed: true-state error norm (41) RMS over the
-steady-state window and the applied tau's total variation per second per axis
+keeps those controllers. Every (variant, controller) runs with the offline runner
+(``run_controller``; for a few vessels it is faster than the batch, which gives the same
+figures to 1e-9, tests/sweep/test_batch_sensors.py); printed: true-state error norm (41) RMS
+over the steady-state window and the applied tau's total variation per second per axis
 (docs/sensors.md, "The estimator").
 """
 
@@ -19,8 +19,7 @@ from pathlib import Path
 
 from asvpilot.config import load_dataclass
 from asvpilot.estimation import EstimatorConfig
-from asvpilot_sim.batch import run_batch
-from asvpilot_sim.scenario import ScenarioConfig, load_scenario
+from asvpilot_sim.scenario import ScenarioConfig, load_scenario, metrics, run_controller
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "config" / "scenarios"
 
@@ -50,14 +49,15 @@ def main(argv: list[str]) -> int:
     print("| --- | --- | --- | --- | --- |")
     for arg in variants or ["{}"]:
         v = variant(cfg, json.loads(arg))
-        ctls = [c for c in v.controllers if only is None or c.name in only]
-        res = run_batch([v] * len(ctls), ctls)
-        m = res.metrics
-        for i, c in enumerate(ctls):
-            tv = [float(m[f"tau_tv_{a}"][i]) for a in "uvr"]
+        for c in v.controllers:
+            if only is not None and c.name not in only:
+                continue
+            m = metrics(run_controller(v, c), v)
+            tv = m["tau_tv"]
             print(
-                f"| `{arg}` | {c.name} | {float(m['rms_error_norm_ss'][i]):.5f} | "
-                f"{tv[0]:.3f}, {tv[1]:.3f} | {tv[2]:.3f} |"
+                f"| `{arg}` | {c.name} | {m['rms_error_norm_ss']:.5f} | "
+                f"{tv[0]:.3f}, {tv[1]:.3f} | {tv[2]:.3f} |",
+                flush=True,
             )
     return 0
 
