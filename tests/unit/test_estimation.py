@@ -150,6 +150,186 @@ def test_numpy_binding_equals_the_scalar_one() -> None:
             assert b[1][0][i] == pytest.approx(outs[i][1][0], abs=1e-12)
 
 
+# ------------------------------------------------------------------ latency compensation
+
+
+def _delayed_run(
+    delays: tuple[int, int, int, int], assumed: tuple[int, int, int, int] | None
+) -> np.ndarray:
+    """Exact measurements, each stream ``delays`` steps late (x y, psi, u v, r), the filter
+    compensating ``assumed`` (None: no compensation); RMS of the estimate's error against
+    the truth now (x, y, psi, u, r), after the start."""
+    dt = 0.02
+    data = _truth(1200, dt)
+    if assumed is None:
+        cfg = EstimatorConfig(type="kalman")
+    else:
+        ages = (assumed[0] * dt, assumed[1] * dt, assumed[2] * dt, assumed[3] * dt)
+        cfg = EstimatorConfig(type="kalman", compensate_latency=True, latency_s=ages)
+    est = build_estimator(cfg, dt=dt)
+    p, h, v, r = delays
+    errs = []
+    for k, (eta, nu, _tau) in enumerate(data):
+        lp, lh, lv, lr = (data[max(0, k - d)] for d in (p, h, v, r))
+        z_eta = (lp[0][0], lp[0][1], lh[0][2])
+        z_nu = (lv[1][0], lv[1][1], lr[1][2])
+        tau = data[k - 1][2] if k else data[0][2]  # the force applied since the last step
+        e_hat, n_hat = est.step(z_eta, z_nu, tau, dt)
+        if k > 400:
+            errs.append([e_hat[0] - eta[0], e_hat[1] - eta[1], wrap_pi(e_hat[2] - eta[2]),
+                         n_hat[0] - nu[0], n_hat[2] - nu[2]])  # fmt: skip
+    return np.sqrt(np.mean(np.array(errs) ** 2, axis=0))
+
+
+def test_latency_compensation_removes_the_lag_of_late_measurements() -> None:
+    """Measurements 100 ms (position, velocity), 40 ms (heading) and 0 ms (yaw rate) late:
+    the filter without compensation lags the truth by what the boat moved meanwhile; with it
+    (each stream taken at the step it describes, then predicted to now with the forces
+    applied since) the lag is gone, down to the discretisation error."""
+    delays = (5, 2, 5, 0)
+    lagged = _delayed_run(delays, None)
+    fixed = _delayed_run(delays, delays)
+    assert lagged[0] > 0.02 and lagged[2] > 0.005  # ~0.2 m/s x 0.1 s, ~0.1 rad/s x 0.04 s
+    assert np.all(fixed[:3] < 1e-3) and np.all(fixed[:4] < lagged[:4] / 10.0), (fixed, lagged)
+    assert fixed[4] < lagged[4]
+    # the per-stream delays matter: the heading and yaw rate taken as 100 ms late too
+    wrong = _delayed_run(delays, (5, 5, 5, 5))
+    assert wrong[2] > 10.0 * fixed[2] and wrong[4] > 10.0 * fixed[4], (wrong, fixed)
+
+
+def test_measurement_delays_resolve_from_the_configuration_or_the_sensors() -> None:
+    from asvpilot.estimation import measurement_delays, sensor_latency
+
+    sensors = SensorsConfig(
+        position=StreamConfig(latency=0.15), yaw_rate=StreamConfig(latency=0.02)
+    )
+    lat = sensor_latency(sensors)
+    assert lat == (0.15, 0.0, 0.0, 0.02)
+    assert measurement_delays(EstimatorConfig(), 0.01, lat) == (0, 0, 0, 0)  # off by default
+    on = EstimatorConfig(compensate_latency=True)
+    assert measurement_delays(on, 0.01, lat) == (15, 0, 0, 2)  # rounded as the sensors round
+    given = EstimatorConfig(compensate_latency=True, latency_s=(0.1, 0.1, 0.05, 0.0))
+    assert measurement_delays(given, 0.02, lat) == (5, 5, 2, 0)
+    with pytest.raises(ValueError, match="control period"):
+        measurement_delays(on, None, lat)
+    # off, or without latency: the filter is the one without compensation, bit for bit
+    assert build_estimator(on, dt=0.01).delay == 0
+
+
+def test_the_compensated_kernel_on_arrays_is_the_scalar_one_bit_for_bit() -> None:
+    """One kernel: with delays (and fresh detection, held samples, a gated jump) the (N,)
+    binding computes each vessel exactly as the scalar estimator does."""
+    dt = 0.05
+    data = _truth(240, dt)
+    cfg = EstimatorConfig(type="kalman", compensate_latency=True, latency_s=(0.2, 0.1, 0.15, 0.0))
+    scalars = [build_estimator(cfg, dt=dt) for _ in range(3)]
+    batch = build_estimator(cfg, dt=dt)
+    batch.xp = NUMPY
+    offs = np.array([0.0, 0.5, -1.0])
+    rng = random.Random(7)
+    prev: list[float] = []
+    for k, (eta, nu, tau) in enumerate(data):
+        noise = [rng.gauss(0, 0.01) for _ in range(3)]
+        jump = 3.0 if 100 <= k < 104 else 0.0  # a short GNSS jump (gated)
+        held = k % 4 == 1  # every 4th sample a held value (no new sample)
+        zs = [eta[0] + o + n + jump for o, n in zip(offs, noise, strict=True)]
+        if held and prev:
+            zs = prev
+        prev = zs
+        outs = [s.step((z, eta[1], eta[2]), nu, tau, dt) for s, z in zip(scalars, zs, strict=True)]
+        b = batch.step(
+            (np.array(zs), np.full(3, eta[1]), np.full(3, eta[2])),
+            tuple(np.full(3, x) for x in nu),
+            tuple(np.full(3, x) for x in tau),
+            dt,
+        )
+        for i in range(3):
+            for j in range(3):
+                assert b[0][j][i] == outs[i][0][j] and b[1][j][i] == outs[i][1][j], (k, i, j)
+    assert scalars[0].delay == 4
+
+
+def test_the_service_compensates_the_configured_latency_at_its_rate() -> None:
+    est = _service(
+        sensors=RTK, estimator=EstimatorConfig(compensate_latency=True, latency_s=(0.1,) * 4)
+    ).core.tracker.estimator
+    assert est is not None and est.estimator.delays == (5,) * 6  # 100 ms at 50 Hz
+    late = SensorsConfig(position=StreamConfig(sigma=0.02, latency=0.06))
+    est = _service(sensors=late, estimator=EstimatorConfig(compensate_latency=True))
+    assert est.core.tracker.estimator.estimator.delays[:2] == (3, 3)  # type: ignore[union-attr]
+
+
+# ------------------------------------------------------------------ wave filtering
+
+
+def _wave_run(waves: Any, xp_batch: bool = False) -> np.ndarray:
+    """Good measurements of the low-frequency motion plus a wave-frequency motion (5 mm,
+    3.5 mm, 2 mrad at 5.4 rad/s, its velocity in the velocity streams); RMS of the estimate
+    against the low-frequency truth (x, y, psi, u, r)."""
+    from asvpilot.estimation import WaveModelConfig
+
+    dt, w = 0.01, 5.4
+    data = _truth(5000, dt)
+    wm = None if waves is None else WaveModelConfig(omega=w, sigma=waves)
+    cfg = EstimatorConfig(type="kalman", waves=wm)
+    est = build_estimator(cfg, dt=dt, sigma_position=0.002, sigma_velocity=0.002,
+                          sigma_heading=0.001, sigma_yaw_rate=0.001)  # fmt: skip
+    errs = []
+    for k, (eta, nu, tau) in enumerate(data):
+        t = k * dt
+        a, ad = 0.005 * math.sin(w * t), 0.005 * w * math.cos(w * t)
+        z_eta = (eta[0] + a, eta[1] + 0.7 * a, eta[2] + 0.002 * math.sin(w * t + 1.0))
+        c, s = math.cos(eta[2]), math.sin(eta[2])
+        vx, vy = c * nu[0] - s * nu[1] + ad, s * nu[0] + c * nu[1] + 0.7 * ad
+        z_nu = (c * vx + s * vy, -s * vx + c * vy, nu[2] + 0.002 * w * math.cos(w * t + 1.0))
+        e_hat, n_hat = est.step(z_eta, z_nu, data[k - 1][2] if k else tau, dt)
+        if k > 2000:
+            errs.append([e_hat[0] - eta[0], e_hat[1] - eta[1], e_hat[2] - eta[2],
+                         n_hat[0] - nu[0], n_hat[2] - nu[2]])  # fmt: skip
+    return np.sqrt(np.mean(np.array(errs) ** 2, axis=0))
+
+
+def test_the_wave_filter_keeps_the_wave_motion_out_of_the_low_frequency_estimate() -> None:
+    """The plain filter follows good measurements, waves included; with the wave model the
+    estimate the controller sees is the low-frequency motion (several times closer to it)."""
+    plain = _wave_run(None)
+    waves = _wave_run((0.005, 0.005, 0.002))
+    assert plain[0] > 0.002 and plain[3] > 0.01  # the waves pass through the plain filter
+    assert np.all(waves < plain / 4.0), (waves, plain)
+
+
+def test_the_wave_filter_on_arrays_is_the_scalar_one_bit_for_bit() -> None:
+    from asvpilot.estimation import WaveFilter, WaveModelConfig
+
+    dt = 0.05
+    data = _truth(200, dt)
+    cfg = EstimatorConfig(
+        type="kalman",
+        waves=WaveModelConfig(omega=3.0, damping=0.15, sigma=(0.01, 0.02, 0.005)),
+        compensate_latency=True,
+        latency_s=(0.1, 0.0, 0.1, 0.0),
+    )
+    scalars = [build_estimator(cfg, dt=dt) for _ in range(3)]
+    assert isinstance(scalars[0], WaveFilter)
+    batch = build_estimator(cfg, dt=dt)
+    batch.xp = NUMPY
+    offs = np.array([0.0, 0.3, -0.2])
+    rng = random.Random(11)
+    for eta, nu, tau in data:
+        noise = [rng.gauss(0, 0.01) for _ in range(3)]
+        zs = [eta[0] + o + n for o, n in zip(offs, noise, strict=True)]
+        outs = [s.step((z, eta[1], eta[2]), nu, tau, dt) for s, z in zip(scalars, zs, strict=True)]
+        b = batch.step(
+            (np.array(zs), np.full(3, eta[1]), np.full(3, eta[2])),
+            tuple(np.full(3, x) for x in nu),
+            tuple(np.full(3, x) for x in tau),
+            dt,
+        )
+        for i in range(3):
+            for j in range(3):
+                assert b[0][j][i] == outs[i][0][j] and b[1][j][i] == outs[i][1][j]
+
+
 def test_bandwidth_grows_as_the_position_gets_better() -> None:
     """The position measurement's -3 dB frequency: the more precise it is, the longer the
     filter follows it before integrating the velocity instead."""
@@ -438,3 +618,101 @@ def test_a_non_finite_estimate_is_a_fault_neutral_then_a_fresh_filter() -> None:
     drive(run, script, 1.101, 1.0 + run.core.cfg.safety.fault_hold_s + 0.5)
     assert run.core.safety.state is ServiceState.TRACKING
     assert all(math.isfinite(x) for x in est.estimator.xhat)
+
+
+# ------------------------------------------------------------------ what the logs hold
+
+
+class _Recording:
+    """A controller that records the state it is given (and otherwise is ``inner``)."""
+
+    def __init__(self, inner: Any) -> None:
+        self.inner = inner
+        self.given: list[tuple[float, ...]] = []
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.inner, name)
+
+    def step(self, eta: Any, nu: Any, ref: Any, dt: float) -> Any:
+        self.given.append((*eta, *nu))
+        return self.inner.step(eta, nu, ref, dt)
+
+
+def _service_csv(tmp_path: Path, **control: Any) -> tuple[list[str], np.ndarray, Any]:
+    """service.csv of 1.5 s of the shell over the memory link (virtual time, noisy poses)."""
+    import csv
+
+    from ..service.test_shell import Loop
+    from ..service.virtual import config
+
+    loop = Loop(config(control=control, log={"run_dir": str(tmp_path)}))
+    svc = loop.svc
+    svc._open_run_dir()
+    est = svc.core.tracker.estimator
+    rec = None
+    if est is not None:
+        rec = est.inner = _Recording(est.inner)
+    rng = random.Random(2)
+    base = loop.script.pose
+
+    def noisy(t: float) -> bool:  # a new noisy pose for every pair the script sends
+        loop.script.pose = (base[0] + rng.gauss(0, 0.02), base[1] + rng.gauss(0, 0.02), base[2])
+        return False
+
+    loop.script.silent = noisy
+    loop.run(1.5)
+    svc.outputs.close("nn", {})
+    assert svc.run_dir is not None
+    with open(svc.run_dir / "service.csv", newline="") as fh:
+        header, *rows = list(csv.reader(fh))
+    return header, np.array(rows, dtype=float), rec
+
+
+def test_service_csv_logs_the_estimate_beside_the_pose_it_received(tmp_path: Path) -> None:
+    """Behind the estimator each row holds the pose received (x..r, as without it) and the
+    estimate the controller was given (x_hat..r_hat), read back from the file."""
+    from asvpilot.runlog import ESTIMATE_COLUMNS, SEGMENT_COLUMNS
+
+    header, data, rec = _service_csv(tmp_path / "on", sensors=RTK)
+    assert tuple(header) == SEGMENT_COLUMNS
+    assert rec is not None and len(rec.given) == len(data) > 50
+    col = header.index
+    hat = data[:, [col(c) for c in ESTIMATE_COLUMNS]]
+    np.testing.assert_allclose(hat, np.array(rec.given), rtol=1e-11, atol=1e-12)
+    # the pose columns are the noisy measurement, the estimate is smoother than it
+    x, x_hat = data[:, col("x")], data[:, col("x_hat")]
+    assert np.std(np.diff(x)) > 3.0 * np.std(np.diff(x_hat))
+    assert x_hat[0] == x[0] and np.all(x[1:] != x_hat[1:])  # the filter starts at the pose
+    # without the estimator: the same columns, the estimate's empty (nan), the pose as before
+    header0, data0, rec0 = _service_csv(tmp_path / "off")
+    assert tuple(header0) == SEGMENT_COLUMNS and rec0 is None
+    assert np.all(np.isnan(data0[:, [col(c) for c in ESTIMATE_COLUMNS]]))
+    assert np.all(np.isfinite(data0[:, : col("segment") + 1]))
+
+
+def test_offline_csv_logs_truth_measurement_and_estimate(tmp_path: Path) -> None:
+    """asvpilot-sim run's <controller>.csv: the truth in x..r (and the errors), what the
+    sensors reported in x_meas..r_meas, the estimate in x_hat..r_hat; no sensors: the truth
+    only, as before."""
+    import csv
+    import dataclasses
+
+    from asvpilot.runlog import COLUMNS, ESTIMATE_COLUMNS, MEASURED_COLUMNS
+    from asvpilot_sim.scenario import load_scenario, run_controller, write_outputs
+
+    cfg = load_scenario(SCENARIOS / "realism-circle-rtk.yaml")
+    cfg = dataclasses.replace(cfg, duration=20.0, control_rate_hz=50.0, physics_rate_hz=500.0)
+    nn = cfg.controllers[0]
+    write_outputs(tmp_path / "noisy", [run_controller(cfg, nn)], cfg)
+    with open(tmp_path / "noisy" / "nn.csv", newline="") as fh:
+        header, *rows = list(csv.reader(fh))
+    assert tuple(header) == (*COLUMNS, *MEASURED_COLUMNS, *ESTIMATE_COLUMNS)
+    data = np.array(rows, dtype=float)[250:]  # after the filter has settled
+    col = header.index
+    truth, meas, hat = (data[:, col(c)] for c in ("x", "x_meas", "x_hat"))
+    assert np.std(meas - truth) == pytest.approx(0.02, rel=0.15)  # the sensors' sigma
+    assert np.sqrt(np.mean((hat - truth) ** 2)) < 0.5 * np.sqrt(np.mean((meas - truth) ** 2))
+    plain = dataclasses.replace(cfg, sensors=None)
+    write_outputs(tmp_path / "plain", [run_controller(plain, nn)], plain)
+    with open(tmp_path / "plain" / "nn.csv", newline="") as fh:
+        assert tuple(next(csv.reader(fh))) == COLUMNS
