@@ -88,6 +88,20 @@ REALTIME = frozenset(
 )
 """Tests without the ``sitl`` marker that judge wall-clock time or take both cores."""
 
+LONG_FILES = (
+    "tests/test_scenarios.py",
+    "tests/test_underactuated.py",
+    "tests/test_realism.py",
+    "tests/test_tools.py",
+    "tests/sweep/test_bench_sweep.py",
+    "tests/test_outofclass.py",
+    "tests/sweep/test_tune.py",
+    "tests/faults/test_fuzz.py",
+)
+"""Files that take long for their few tests (the slowest of the last CI's durations): handed
+out right after "realtime", so that none of them starts last and runs alone at the end. Order
+only: a file missing here or renamed changes nothing but the tail."""
+
 GROUP = "realtime"
 NICE = 10
 """How much a worker lowers its priority before its first test that is not real-time."""
@@ -138,16 +152,18 @@ def pytest_runtest_setup(item: pytest.Item) -> None:
 
 @pytest.hookimpl(optionalhook=True)
 def pytest_xdist_make_scheduler(config: pytest.Config, log: Any) -> Any:
-    """``--dist loadgroup`` with the group "realtime" handed out first (xdist orders the
-    groups by their number of tests, and "realtime" has few long ones)."""
+    """``--dist loadgroup`` with the group "realtime" handed out first, then
+    :data:`LONG_FILES` (xdist orders the groups by their number of tests, and these have few
+    long ones)."""
     if config.getvalue("dist") != "loadgroup":
         return None
     from xdist.scheduler import LoadGroupScheduling
 
     class RealtimeFirst(LoadGroupScheduling):
         def _assign_work_unit(self, node: Any) -> None:
-            if GROUP in self.workqueue:
-                self.workqueue.move_to_end(GROUP, last=False)
+            for name in (*reversed(LONG_FILES), GROUP):
+                if name in self.workqueue:
+                    self.workqueue.move_to_end(name, last=False)
             super()._assign_work_unit(node)
 
     return RealtimeFirst(config, log)
