@@ -8,6 +8,12 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from hypothesis import settings
+
+# Property tests judge behaviour, not speed: Hypothesis's per-example deadline (200 ms) is a
+# timing threshold, and it failed runs on a loaded machine (test_kinematic, test_link).
+settings.register_profile("asvpilot", deadline=None)
+settings.load_profile("asvpilot")
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "config" / "scenarios"
@@ -16,6 +22,16 @@ SCENARIOS = ROOT / "config" / "scenarios"
 @pytest.fixture
 def root() -> Path:
     return ROOT
+
+
+@pytest.fixture(autouse=True)
+def _reap_services() -> Any:
+    """After every test, kill the ``asvpilot`` processes it started and did not stop (a test
+    that failed before its ``stop()`` would otherwise leave one running for good)."""
+    yield
+    from tests.service.helpers import reap_services
+
+    reap_services()
 
 
 # --- CI's workers ------------------------------------------------------------------------------

@@ -41,8 +41,28 @@ def nn_entry(nn: Any, anti_windup: str) -> dict[str, Any]:
     }
 
 
+_RUNNING: list[ServiceProc] = []
+"""Every service started since the last :func:`reap_services` (strong references: a test that
+failed has dropped its own)."""
+
+
+def reap_services() -> int:
+    """Kill every service a test started and left running (a failed assertion or a timeout
+    before its ``stop()``); the number killed. Without a vehicle the service's ``--duration``
+    (tracking time) never ends, so such a process would run until the machine stops."""
+    n = 0
+    while _RUNNING:
+        svc = _RUNNING.pop()
+        if svc.proc.poll() is None:
+            svc.proc.kill()
+            n += 1
+        svc.proc.communicate(timeout=5)  # reaps it and closes its pipes
+    return n
+
+
 class ServiceProc:
-    """``asvpilot`` as a subprocess (plain log lines)."""
+    """``asvpilot`` as a subprocess (plain log lines); reaped after its test by
+    :func:`reap_services` (tests/conftest.py) whatever the test's outcome."""
 
     def __init__(self, args: list[str]) -> None:
         self.proc = subprocess.Popen(
@@ -52,6 +72,7 @@ class ServiceProc:
             stderr=subprocess.PIPE,
             text=True,
         )
+        _RUNNING.append(self)
         self.output = ""
         self.errors = ""
 
