@@ -10,6 +10,7 @@ and the command that reproduces them are in docs/results.md ("Tuning").
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any
 
@@ -30,6 +31,19 @@ def _tuned_smc() -> dict[str, Any]:
     entries = yaml.safe_load(TUNED.read_text())["controllers"]
     smc: dict[str, Any] = next(e for e in entries if e["name"] == "smc_tuned")
     return smc
+
+
+def test_the_shipped_tuned_smc_is_the_studys() -> None:
+    """The entry the criterion runs is the noise-trained study's tuned SMC (its report's
+    values), not the preset: a stale or hand-edited file fails here."""
+    rep = json.loads((ROOT / "docs" / "tune-realistic-noisy-report.json").read_text())
+    assert rep["study"] == "realistic-noisy"
+    smc = _tuned_smc()
+    vals = rep["controllers"]["smc"]["tuned_values"]
+    assert smc["boundary_layer"] == vals["boundary_layer"]
+    assert smc["K"] == vals["K"]
+    assert smc["L"] == [vals["L[0]"], vals["L[1]"], vals["L[2]"]]
+    assert smc["boundary_layer"] != 0.05  # tuned, not the preset's layer
 
 
 @pytest.mark.slow

@@ -119,12 +119,41 @@ def _readme_table() -> str:
 
 def test_readme_results_table_is_the_shipped_study() -> None:
     rep: dict[str, Any] = json.loads(
-        (ROOT / "docs" / "tune-realistic-circle-robust-report.json").read_text()
+        (ROOT / "docs" / "tune-realistic-noisy-report.json").read_text()
     )
     assert _readme_table() == render_table(rep)
-    # the study it reports is the shipped tune file's
-    assert rep["budget"]["evaluations_per_controller"] == 5 * 8
-    assert set(rep["controllers"]) == {"smc", "pid", "pid_pp", "nn"}
+    # the study it reports is the shipped tune file's, every held-out set evaluated
+    cfg, _ = tune.load_tune(ROOT / "config" / "tune" / "realistic-noisy.yaml")
+    assert rep["study"] == cfg.name
+    assert rep["budget"]["evaluations_per_controller"] == cfg.generations * cfg.population
+    assert set(rep["controllers"]) == {c.entry.name for c in cfg.controllers}
+    assert list(rep["sets"]) == ["training", *(s.name for s in cfg.evaluation)]
+    assert rep["skipped_sets"] == {}
+
+
+def test_noisy_study_trains_with_noise_and_holds_out_what_it_trains_on() -> None:
+    """config/tune/realistic-noisy.yaml: RTK-noise runs (behind the estimator) beside
+    noise-free ones at 100 and 50 Hz in training; no held-out run is a training run, and no
+    noisy training run shares a held-out noisy run's seed; the lawnmower, the square and a
+    noisy reference no run trains on are held out."""
+    path = ROOT / "config" / "tune" / "realistic-noisy.yaml"
+    cfg, _ = tune.load_tune(path)
+    train = [s for ts in cfg.training for s in tune._scenarios(ts, path, "training")]
+    held = {e.name: tune._scenarios(e, path, "evaluation") for e in cfg.evaluation}
+    noisy = [s for s in train if s.sensors is not None]
+    assert noisy and all(s.estimating for s in noisy)
+    assert {s.control_rate_hz for s in noisy} == {s.control_rate_hz for s in train} == {50.0, 100.0}
+    assert len(noisy) < len(train)  # noise-free runs too
+    held_seeds = {s.sensors.seed for runs in held.values() for s in runs if s.sensors}
+    assert held_seeds and not held_seeds & {s.sensors.seed for s in noisy if s.sensors}
+    for runs in held.values():
+        for s in runs:
+            assert all(s != t for t in train)
+    assert {"lawnmower", "square", "rtk-lawnmower"} <= set(held)
+    assert held["square"][0].trajectory.blend_time == 2.0  # type: ignore[union-attr]
+    trained_refs = {repr(s.trajectory) for s in noisy}
+    assert repr(held["rtk-lawnmower"][0].trajectory) not in trained_refs
+    assert held["rtk-lawnmower"][0].sensors is not None
 
 
 def test_interrupted_study_resumes_to_the_same_result(tmp_path: Path) -> None:
