@@ -145,8 +145,18 @@ def _target(traj: Trajectory, t: float, h: float) -> tuple[float, ...]:
 
 class ReferenceModel:
     """The exact trajectory through the reference model (module docstring); a
-    :class:`~asvpilot.trajectory.Trajectory` whose samples are computed in time order and
-    kept (one 8-float state per internal step)."""
+    :class:`~asvpilot.trajectory.Trajectory` whose samples are computed in time order.
+
+    The model is a recursion from t = 0, so a sample needs every step before it. The steps
+    are kept in a window of at most ``2 * window`` internal steps behind the latest one
+    asked for (60 s at the default step): a service left tracking for days holds a bounded
+    amount, not one state per 10 ms since it started. A time earlier than the window (a
+    restart of the trajectory clock) is recomputed from t = 0: the same arithmetic in the
+    same order, so the same numbers.
+    """
+
+    #: Internal steps kept behind the latest one asked for (before the window is halved).
+    window = 6000
 
     def __init__(
         self,
@@ -163,9 +173,14 @@ class ReferenceModel:
         self.c2 = (2.0 * zeta + 1.0) * omega * omega
         self.c1 = (2.0 * zeta + 1.0) * omega
         self.h = step
-        x, y, vx, vy, ax, ay, _, _ = _target(exact, 0.0, step)
         self.psi0 = exact.reference(0.0).psi_d
-        # per internal step k: state at k h and the jerk held over [k h, (k + 1) h]
+        self._restart()
+
+    def _restart(self) -> None:
+        """Back to t = 0 (the window emptied)."""
+        x, y, vx, vy, ax, ay, _, _ = _target(self.exact, 0.0, self.h)
+        # per internal step base + i: state at (base + i) h and the jerk held over that step
+        self.base = 0
         self.states: list[tuple[float, float, float, float, float, float]] = [
             (x, y, vx, vy, ax, ay)
         ]
@@ -176,7 +191,7 @@ class ReferenceModel:
     def _jerk(self, k: int) -> tuple[float, float]:
         """The limited jerk of step k (from the state at k h and the target there)."""
         h, lim = self.h, self.limits
-        x, y, vx, vy, ax, ay = self.states[k]
+        x, y, vx, vy, ax, ay = self.states[k - self.base]
         tx, ty, tvx, tvy, tax, tay, tjx, tjy = _target(self.exact, k * h, h)
         w3 = self.w**3
         jx = tjx + w3 * (tx - x) + self.c2 * (tvx - vx) + self.c1 * (tax - ax)
@@ -202,13 +217,17 @@ class ReferenceModel:
             jx, jy = jx * lim.j_max / j, jy * lim.j_max / j
         return jx, jy
 
-    def _advance_to(self, k: int) -> None:
+    def _advance_to(self, k: int) -> int:
+        """Steps up to k + 1 computed and inside the window; k's index in the window."""
         h = self.h
-        while len(self.states) <= k + 1:
-            i = len(self.states) - 1
+        if k < self.base:
+            self._restart()
+        while self.base + len(self.states) <= k + 1:
+            n = len(self.states) - 1
+            i = self.base + n
             jx, jy = self._jerk(i)
             self.jerks.append((jx, jy))
-            st = _propagate(self.states[i], jx, jy, h)
+            st = _propagate(self.states[n], jx, jy, h)
             self.states.append(st)
             if math.hypot(st[2], st[3]) > _REST:
                 psi = math.atan2(st[3], st[2])
@@ -216,23 +235,28 @@ class ReferenceModel:
                     psi = wrap_pi(psi + math.pi)  # backing up (see reference)
                 self.psi_hold.append(psi)
             else:
-                self.psi_hold.append(self.psi_hold[i])
+                self.psi_hold.append(self.psi_hold[n])
+        drop = k - self.base - self.window
+        if drop > self.window:  # halve rarely rather than pop every step
+            del self.states[:drop], self.jerks[:drop], self.psi_hold[:drop]
+            self.base += drop
+        return k - self.base
 
     def reference(self, t: float) -> Reference:
         """The model's reference at ``t`` >= 0 (exact between internal steps)."""
         k = max(0, math.floor(t / self.h + 1e-9))
-        self._advance_to(k)
-        jx, jy = self.jerks[k]
-        x, y, vx, vy, ax, ay = _propagate(self.states[k], jx, jy, t - k * self.h)
+        i = self._advance_to(k)
+        jx, jy = self.jerks[i]
+        x, y, vx, vy, ax, ay = _propagate(self.states[i], jx, jy, t - k * self.h)
         if math.hypot(vx, vy) <= _REST:
             # at rest: hold the heading, ask for no rotation; surge speed and acceleration
             # are the model's along the held heading (continuous with the branches below,
             # where |v| and its rate are these projections: zeroing them would step the
             # controllers' feed-forward by m11 a each time the model passes through rest)
-            psi = self.psi_hold[k]
+            psi = self.psi_hold[i]
             c, s = math.cos(psi), math.sin(psi)
             return Reference(x, y, psi, vx, vy, c * vx + s * vy, 0.0, c * ax + s * ay, 0.0, ax, ay)
-        ref = reference_from_curve(x, y, vx, vy, ax, ay, jx, jy, self.psi_hold[k])
+        ref = reference_from_curve(x, y, vx, vy, ax, ay, jx, jy, self.psi_hold[i])
         if math.cos(ref.psi_d - self.exact.reference(t).psi_d) < 0.0:
             # the model overshot (it brakes less hard than the trajectory): back up along the
             # path rather than turn around; the reversed heading turns at the same rate

@@ -83,3 +83,25 @@ def test_surge_speed_and_acceleration_are_continuous_through_rest() -> None:
         assert abs(b.u_d_dot - a.u_d_dot) < 0.01
     for a, b, c in zip(samples, samples[1:], samples[2:], strict=False):
         assert (c.u_d - a.u_d) / (2 * h) == pytest.approx(b.u_d_dot, abs=2e-3)
+
+
+def test_the_model_keeps_a_bounded_window_and_gives_the_same_numbers() -> None:
+    """Memory stays flat over a long run (a service tracks for days), and neither the window
+    nor a rewind before it (the trajectory clock restarting) changes a single number."""
+    pts = lawnmower_waypoints(
+        start_n=0.0, start_e=0.0, leg_length=30.0, spacing=8.0, legs=4, heading=0.0
+    )
+    exact = WaypointPath(pts, speed=0.4, blend_time=10.0)
+    lim = limits_from_model(build_params(ModelConfig()), (4.0, 4.0, 2.5), 0.7, 0.4)
+    kept = ReferenceModel(exact, lim)
+    kept.window = 10**9  # everything kept: the reference numbers
+    small = ReferenceModel(exact, lim)
+    small.window = 200
+    times = [k * 0.02 + 0.003 for k in range(15000)]  # 300 s, 30,000 internal steps
+    for t in times:
+        assert small.reference(t) == kept.reference(t)
+        assert len(small.states) <= 2 * small.window + 2
+    assert len(kept.states) > 29000
+    # back before the window: recomputed from t = 0, the same numbers
+    for t in (0.0, 1.234, 150.0, 299.9):
+        assert small.reference(t) == kept.reference(t)
