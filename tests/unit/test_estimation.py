@@ -216,6 +216,30 @@ def test_measurement_delays_resolve_from_the_configuration_or_the_sensors() -> N
     assert build_estimator(on, dt=0.01).delay == 0
 
 
+def _step_both(
+    batch: Any,
+    scalars: list[Any],
+    zs: list[float],
+    eta: Any,
+    nu: Any,
+    tau: Any,
+    dt: float,
+    k: int = -1,
+) -> None:
+    """One step of three scalar filters (their x measurement ``zs``) and of the batch filter
+    of the same three: bit for bit equal."""
+    outs = [s.step((z, eta[1], eta[2]), nu, tau, dt) for s, z in zip(scalars, zs, strict=True)]
+    b = batch.step(
+        (np.array(zs), np.full(3, eta[1]), np.full(3, eta[2])),
+        tuple(np.full(3, x) for x in nu),
+        tuple(np.full(3, x) for x in tau),
+        dt,
+    )
+    for i in range(3):
+        for j in range(3):
+            assert b[0][j][i] == outs[i][0][j] and b[1][j][i] == outs[i][1][j], (k, i, j)
+
+
 def test_the_compensated_kernel_on_arrays_is_the_scalar_one_bit_for_bit() -> None:
     """One kernel: with delays (and fresh detection, held samples, a gated jump) the (N,)
     binding computes each vessel exactly as the scalar estimator does."""
@@ -236,16 +260,7 @@ def test_the_compensated_kernel_on_arrays_is_the_scalar_one_bit_for_bit() -> Non
         if held and prev:
             zs = prev
         prev = zs
-        outs = [s.step((z, eta[1], eta[2]), nu, tau, dt) for s, z in zip(scalars, zs, strict=True)]
-        b = batch.step(
-            (np.array(zs), np.full(3, eta[1]), np.full(3, eta[2])),
-            tuple(np.full(3, x) for x in nu),
-            tuple(np.full(3, x) for x in tau),
-            dt,
-        )
-        for i in range(3):
-            for j in range(3):
-                assert b[0][j][i] == outs[i][0][j] and b[1][j][i] == outs[i][1][j], (k, i, j)
+        _step_both(batch, scalars, zs, eta, nu, tau, dt, k)
     assert scalars[0].delay == 4
 
 
@@ -318,16 +333,7 @@ def test_the_wave_filter_on_arrays_is_the_scalar_one_bit_for_bit() -> None:
     for eta, nu, tau in data:
         noise = [rng.gauss(0, 0.01) for _ in range(3)]
         zs = [eta[0] + o + n for o, n in zip(offs, noise, strict=True)]
-        outs = [s.step((z, eta[1], eta[2]), nu, tau, dt) for s, z in zip(scalars, zs, strict=True)]
-        b = batch.step(
-            (np.array(zs), np.full(3, eta[1]), np.full(3, eta[2])),
-            tuple(np.full(3, x) for x in nu),
-            tuple(np.full(3, x) for x in tau),
-            dt,
-        )
-        for i in range(3):
-            for j in range(3):
-                assert b[0][j][i] == outs[i][0][j] and b[1][j][i] == outs[i][1][j]
+        _step_both(batch, scalars, zs, eta, nu, tau, dt)
 
 
 def test_bandwidth_grows_as_the_position_gets_better() -> None:
