@@ -127,7 +127,10 @@ def mutate(r: random.Random, data: bytes, corpus: list[bytes]) -> bytes:
 def fuzz(n: int, seed: int = 1) -> dict[str, Any]:
     r = random.Random(seed)
     # The service, its link never opened: captured sends instead.
-    svc = Service(ServiceConfig(), log=lambda text: None)
+    # A virtual clock, advanced with the SITL's time: what the service judges (staleness,
+    # rates, the tick) does not depend on how fast this machine runs the loop.
+    clock = [1000.0]
+    svc = Service(ServiceConfig(), log=lambda text: None, clock=lambda: clock[0])
     sent: list[bytes] = []
 
     def capture(data: bytes) -> bool:
@@ -170,7 +173,8 @@ def fuzz(n: int, seed: int = 1) -> dict[str, Any]:
         for m in vlink.codec.feed(data, datagram=True):
             vehicle.on_message(vlink, m, t_sim)
         if k % 50 == 0:
-            now = time.monotonic()
+            clock[0] += 0.02
+            now = clock[0]
             # Keep the service able to command (the random identities and clocks look like a
             # spoofing attack, which rightly blocks tracking): the output path gets fuzzed too.
             core = svc.core

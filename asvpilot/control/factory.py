@@ -156,10 +156,11 @@ class NNConfig:
         unit="1/s",
     )
     nu_max: Vec3 | None = param(
-        None,
+        (1.0, 0.5, 0.4),
         parse=_optional_positive3,
         type_doc=V3 + " (each > 0) or null",
-        doc="bound of the tanh-bounded kinematic law; null = unbounded (paper)",
+        doc="bound of the tanh-bounded kinematic law (the service's default controller and "
+        "every realistic preset's NN have always had this one); null = unbounded (paper)",
         unit="m/s, m/s, rad/s",
     )
     command_shaping: Literal["feedback", "saturate"] = param(

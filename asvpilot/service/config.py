@@ -31,7 +31,7 @@ def _url(value: Any, ctx: Ctx) -> str:
 
 
 def _default_controller() -> NNConfig:
-    return NNConfig(type="nn", nu_max=(1.0, 0.5, 0.4))
+    return NNConfig(type="nn")
 
 
 def _default_trajectory() -> CircleConfig:

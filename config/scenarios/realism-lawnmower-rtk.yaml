@@ -36,6 +36,9 @@ sensors:
 controllers:
   - type: nn
     name: nn
+    # the bound of the kinematic law as these figures were measured (docs/results.md); the
+    # default since is [1.0, 0.5, 0.4], as in the service (realism-circle-rtk: 0.00720 m)
+    nu_max: null
   - type: smc
     name: smc
     boundary_layer: 0.05

@@ -36,7 +36,9 @@ def _run(duration: float) -> tuple[dict, str]:  # type: ignore[type-arg]
         procs.append(p)
 
     res = run_client(port, throttle_pwm=1700, ready=start)
-    assert procs[0].proc.wait(timeout=60) == 0  # stops by itself at --duration
+    # stops by itself at --duration (a bound, not a measurement: ~17 s idle, 60 s was too
+    # short beside three CPU-bound workers in one loaded CI run)
+    assert procs[0].proc.wait(timeout=240) == 0
     procs[0].stop()
     return res, procs[0].output
 

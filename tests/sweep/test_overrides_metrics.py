@@ -54,7 +54,7 @@ def test_an_item_of_a_list_the_file_leaves_out_or_writes_short() -> None:
     c = load_with_overrides(NNConfig, entry, {"K_c[1]": 5.0}, source="f")
     assert c.K_c == (8.0, 5.0, 8.0)
     with pytest.raises(ConfigError, match="nu_max: expected a list written out"):
-        load_with_overrides(NNConfig, entry, {"nu_max[0]": 0.7}, source="f")  # default: None
+        load_with_overrides(NNConfig, {**entry, "nu_max": None}, {"nu_max[0]": 0.7}, source="f")
     smc = load_with_overrides(SMCConfig, {"type": "smc"}, {"L[2]": 9.0}, source="f")
     assert smc.L == (1.0, 5.0, 9.0)
     assert loaded.K_c == (8.0, 8.0, 8.0)

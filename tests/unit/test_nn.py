@@ -43,6 +43,7 @@ def _random_inputs(rng: random.Random):  # type: ignore[no-untyped-def]
 
 #: The options of the paper's controller alone (what the numpy oracle implements).
 PAPER_ONLY = {
+    "nu_max": None,
     "learning_law": "paper38",
     "command_shaping": "saturate",
     "regressor_damping": "linear",
@@ -139,10 +140,10 @@ def test_matches_numpy_reference(robust: str) -> None:
         NNConfig,
         {
             "type": "nn",
-            "nu_max": [1.0, 0.5, 0.4],
             "robust": robust,
             "Gamma": [1, 1, 1, 1, 2, 2, 2, 2, 2],
             **PAPER_ONLY,
+            "nu_max": [1.0, 0.5, 0.4],
         },
         source="test",
     )
@@ -281,12 +282,12 @@ def test_closed_loop_learning_reduces_error_on_nominal_plant() -> None:
             NNConfig,
             {
                 "type": "nn",
-                "nu_max": [1.0, 0.5, 0.4],
                 "learning": learning,
                 # the paper's pieces with a soft robust term: learning has to do the work
                 # (the defaults' stiff robust term alone gets 2.5 mm here in 120 s; their
                 # learning advantage is shown on realistic-circle, tests/test_scenarios.py)
                 **PAPER_ONLY,
+                "nu_max": [1.0, 0.5, 0.4],
                 "K_d": 0.5,
                 "eps": 0.05,
             },
@@ -355,7 +356,7 @@ def test_physical_box_bounds_bias_by_actuator_authority() -> None:
 
 
 def test_normalised_law_divides_the_step_by_one_plus_y_squared() -> None:
-    opts = {"type": "nn", "nu_max": [1.0, 0.5, 0.4], **PAPER_ONLY, "anti_windup": "off"}
+    opts = {"type": "nn", **PAPER_ONLY, "nu_max": [1.0, 0.5, 0.4], "anti_windup": "off"}
     plain = build_controller(load_dataclass(NNConfig, opts, source="test"))
     norm = build_controller(load_dataclass(NNConfig, {**opts, "normalised": True}, source="test"))
     eta, nu, ref = (1.0, 8.0, 0.4), (0.3, -0.1, 0.05), TRAJ.reference(10.0)
